@@ -1,0 +1,105 @@
+"""The ``teleop`` command."""
+from __future__ import annotations
+
+import os
+
+# One BLAS thread: the loop is single-threaded Python, and OpenBLAS's spinning
+# worker threads (numpy is imported by fmpy) take a core from it on a 2-core machine.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+from .component import TeleopError  # noqa: E402
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    from .run import one_line, run_trial
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, seed=args.seed, overrides=args.set, master=args.master)
+    out = Path(args.out) if args.out else Path("results") / scenario.structure.name
+    trial = run_trial(scenario, out, plot=not args.no_plot)
+    s = trial.summary
+    print(f"{s['scenario']}: {one_line(s)} -> {out}")
+    if s["outcome"] == "error":
+        print(f"error: {s['error']['message']}", file=sys.stderr)
+        print(f"the trace up to t = {trial.run.end_time:.3f} s is in {out / 'trace.csv'}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _cmd_check(args: argparse.Namespace) -> int:
+    from .master import Master
+    from .registry import make_components
+    from .scenario import load_scenario
+
+    scenario = load_scenario(args.scenario, seed=args.seed, overrides=args.set, master=args.master)
+    components = make_components(scenario.structure.components)
+    try:
+        Master(scenario.structure, components).check()
+    finally:
+        for c in components.values():
+            c.close()
+    s = scenario.structure
+    print(f"{args.scenario}: OK - {len(s.components)} components, {len(s.connections)} connections, "
+          f"{s.n_steps} steps of {s.step * 1e3:g} ms, {s.master}")
+    for conn in s.delayed_connections():
+        print(f"  one step delayed (loop broken here): {conn}")
+    return 0
+
+
+def _cmd_build(args: argparse.Namespace) -> int:
+    from fmus.build import main as build_main
+
+    return build_main([*args.names, *(["--dest", args.dest] if args.dest else []),
+                       *(["--force"] if args.force else [])])
+
+
+def _scenario_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", help="scenario file (YAML)")
+    p.add_argument("--seed", type=int, help="seed of every random stream (overrides the file)")
+    p.add_argument("--set", action="append", default=[], metavar="COMP.PARAM=VALUE",
+                   help="set a component or shared parameter (repeatable)")
+    p.add_argument("--master", choices=["gauss-seidel", "jacobi"], help="master algorithm (default: the file's)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="teleop", description="Co-simulation of whole-body locomotion "
+                                     "teleoperation of a wheeled humanoid (Wang & Ramos), on FMI.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("run", help="run one scenario and write trace.csv, summary.json, plot.png")
+    _scenario_args(p)
+    p.add_argument("--out", help="result folder (default: results/<scenario name>)")
+    p.add_argument("--no-plot", action="store_true", help="skip plot.png")
+    p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("check", help="load a scenario and check its system structure without running it")
+    _scenario_args(p)
+    p.set_defaults(func=_cmd_check)
+
+    p = sub.add_parser("build", help="build the FMUs (cached; runs build them when needed)")
+    p.add_argument("names", nargs="*")
+    p.add_argument("--dest", help="write the .fmu files here instead of the cache")
+    p.add_argument("--force", action="store_true")
+    p.set_defaults(func=_cmd_build)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except TeleopError as e:
+        print(f"teleop {args.command}: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"teleop {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,10 @@
+# One trial of the paper's experiment: velocity test, FB mapping (tilt to velocity), LISA off.
+extends: system.yaml
+name: velocity-fb-lisa-off
+description: "velocity test (target 1.5 m ahead, then away at 3 m/s), FB mapping (tilt to velocity), LISA actuation off"
+test: velocity
+mapping: fb
+lisa: off
+target: {distance: 1.5, speed: 3.0}
+pilot: {style: lglt}   # gain: the style's preferred one
+seed: 1
