@@ -97,6 +97,7 @@ class TeleopSlave(Fmi2Slave):
         # Per value type: a cached getter / the names, for each tuple of value references seen.
         self._getters: dict[str, dict[tuple[int, ...], Any]] = {k: {} for k in _TYPES}
         self._setters: dict[str, dict[tuple[int, ...], tuple[str, ...]]] = {k: {} for k in _TYPES}
+        self._real_getters, self._real_setters = self._getters["Real"], self._setters["Real"]
         self._dt: float | None = None
         self._initializing = False
 
@@ -182,6 +183,7 @@ class TeleopSlave(Fmi2Slave):
 
     # --- fast value access ----------------------------------------------------------------------
     def _getter(self, vrs: Sequence[int], kind: str) -> Any:
+        """attrgetter for these value references (a scalar comes back for one name)."""
         key = tuple(vrs)
         getter = self._getters[kind].get(key)
         if getter is None:
@@ -189,15 +191,14 @@ class TeleopSlave(Fmi2Slave):
                 if self._kinds[vr] != kind:
                     raise TypeError(f"{self.modelName}: variable {self._names[vr]!r} (valueReference={vr}) "
                                     f"is {self._kinds[vr]}, not {kind}")
-            names = [self._names[vr] for vr in key]
-            if len(names) == 1:
-                single = attrgetter(names[0])
-                getter = lambda obj: [single(obj)]  # noqa: E731 - attrgetter of one name gives a scalar
-            else:
-                many = attrgetter(*names)
-                getter = lambda obj: list(many(obj))  # noqa: E731
-            self._getters[kind][key] = getter
+            getter = self._getters[kind][key] = attrgetter(*(self._names[vr] for vr in key))
         return getter
+
+    def _get(self, vrs: Sequence[int], kind: str) -> list[Any]:
+        if self._initializing:
+            self._refresh_initial_outputs()
+        value = self._getter(vrs, kind)(self)
+        return list(value) if len(vrs) > 1 else [value]
 
     def _names_for(self, vrs: Sequence[int], kind: str) -> tuple[str, ...]:
         key = tuple(vrs)
@@ -211,28 +212,23 @@ class TeleopSlave(Fmi2Slave):
         return names
 
     def get_real(self, vrs: list[int]) -> list[float]:
-        if self._initializing:
-            self._refresh_initial_outputs()
-        getter = self._getters["Real"].get(tuple(vrs)) or self._getter(vrs, "Real")
-        return getter(self)
+        # The 1 kHz path: one dict lookup and one C-level attrgetter.
+        getter = self._real_getters.get(tuple(vrs))
+        if getter is None or self._initializing:
+            return self._get(vrs, "Real")
+        return list(getter(self)) if len(vrs) > 1 else [getter(self)]
 
     def get_integer(self, vrs: list[int]) -> list[int]:
-        if self._initializing:
-            self._refresh_initial_outputs()
-        return self._getter(vrs, "Integer")(self)
+        return self._get(vrs, "Integer")
 
     def get_boolean(self, vrs: list[int]) -> list[bool]:
-        if self._initializing:
-            self._refresh_initial_outputs()
-        return self._getter(vrs, "Boolean")(self)
+        return self._get(vrs, "Boolean")
 
     def get_string(self, vrs: list[int]) -> list[str]:
-        if self._initializing:
-            self._refresh_initial_outputs()
-        return self._getter(vrs, "String")(self)
+        return self._get(vrs, "String")
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
-        names = self._setters["Real"].get(tuple(vrs)) or self._names_for(vrs, "Real")
+        names = self._real_setters.get(tuple(vrs)) or self._names_for(vrs, "Real")
         self.__dict__.update(zip(names, values))
 
     def set_integer(self, vrs: list[int], values: list[int]) -> None:

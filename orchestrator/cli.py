@@ -58,7 +58,8 @@ def _cmd_build(args: argparse.Namespace) -> int:
                        *(["--force"] if args.force else [])])
 
 
-def _scenario_args(p: argparse.ArgumentParser) -> None:
+def scenario_args(p: argparse.ArgumentParser) -> None:
+    """The arguments every command that loads one scenario takes."""
     p.add_argument("scenario", help="scenario file (YAML)")
     p.add_argument("--seed", type=int, help="seed of every random stream (overrides the file)")
     p.add_argument("--set", action="append", default=[], metavar="COMP.PARAM=VALUE",
@@ -66,19 +67,16 @@ def _scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--master", choices=["gauss-seidel", "jacobi"], help="master algorithm (default: the file's)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="teleop", description="Co-simulation of whole-body locomotion "
-                                     "teleoperation of a wheeled humanoid (Wang & Ramos), on FMI.")
-    sub = parser.add_subparsers(dest="command", required=True)
-
+def register(sub: argparse._SubParsersAction) -> None:
+    """The core commands: run, check, build."""
     p = sub.add_parser("run", help="run one scenario and write trace.csv, summary.json, plot.png")
-    _scenario_args(p)
+    scenario_args(p)
     p.add_argument("--out", help="result folder (default: results/<scenario name>)")
     p.add_argument("--no-plot", action="store_true", help="skip plot.png")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("check", help="load a scenario and check its system structure without running it")
-    _scenario_args(p)
+    scenario_args(p)
     p.set_defaults(func=_cmd_check)
 
     p = sub.add_parser("build", help="build the FMUs (cached; runs build them when needed)")
@@ -86,6 +84,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dest", help="write the .fmu files here instead of the cache")
     p.add_argument("--force", action="store_true")
     p.set_defaults(func=_cmd_build)
+
+
+COMMAND_GROUP = "teleop.commands"
+"""Entry-point group of command modules: each names a ``register(subparsers)`` function.
+Packages add commands there (``hardware`` adds ``emulate``) without the CLI importing them."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from importlib.metadata import entry_points
+
+    parser = argparse.ArgumentParser(prog="teleop", description="Co-simulation of whole-body locomotion "
+                                     "teleoperation of a wheeled humanoid (Wang & Ramos), on FMI.")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    register(sub)
+    for ep in sorted(entry_points(group=COMMAND_GROUP), key=lambda e: e.name):
+        if ep.value != f"{__name__}:register":
+            ep.load()(sub)
     return parser
 
 

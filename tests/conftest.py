@@ -1,0 +1,26 @@
+"""Shared fixtures: one FMU cache per test session, built once from the working tree."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def fmu_cache(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Build into a fresh cache so the tests see the FMUs of these very sources."""
+    path = tmp_path_factory.mktemp("fmu-cache")
+    os.environ["TELEOP_FMU_CACHE"] = str(path)
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    return path
+
+
+@pytest.fixture(scope="session")
+def built_fmus(fmu_cache: Path) -> dict[str, Path]:
+    from fmus.build import ensure_fmus
+
+    return ensure_fmus()
