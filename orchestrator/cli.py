@@ -99,7 +99,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     register(sub)
     for ep in sorted(entry_points(group=COMMAND_GROUP), key=lambda e: e.name):
-        if ep.value != f"{__name__}:register":
+        if ep.value != "orchestrator.cli:register":   # registered above (also when run as __main__)
             ep.load()(sub)
     return parser
 
