@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
+from .component import Component
 from .master import Master, Observer, Pacer, RunResult
 from .metrics import FORCE_COLUMN, TILT_COLUMN, max_normalized_force, max_tilt_deg
 from .observers import FinalValues, Recorder, StopConditions
@@ -33,9 +34,8 @@ def _shared_or_param(scenario: Scenario, shared: str, component: str, param: str
     return default
 
 
-def run_trial(scenario: Scenario, out_dir: Path | None, *, plot: bool = True,
-              observers: Sequence[Observer] = (), pacer: Pacer | None = None) -> TrialResult:
-    """Run one scenario; write trace.csv, summary.json (and plot.png) into ``out_dir`` when given."""
+def prepare_components(scenario: Scenario) -> dict[str, Component]:
+    """The scenario's components, with every parameter a run sets resolved (seeds included)."""
     structure = scenario.structure
     components = make_components(structure.components)
     with_seed_parameters(structure, scenario.seed,
@@ -43,7 +43,14 @@ def run_trial(scenario: Scenario, out_dir: Path | None, *, plot: bool = True,
                           for n, c in components.items()})
     for name, spec in structure.components.items():
         scenario.resolved["components"][name]["parameters"] = dict(sorted(spec.parameters.items()))
+    return components
 
+
+def run_trial(scenario: Scenario, out_dir: Path | None, *, plot: bool = True,
+              observers: Sequence[Observer] = (), pacer: Pacer | None = None) -> TrialResult:
+    """Run one scenario; write trace.csv, summary.json (and plot.png) into ``out_dir`` when given."""
+    structure = scenario.structure
+    components = prepare_components(scenario)
     recorder = Recorder(structure.record)
     stops = StopConditions(structure.stop)
     finals = FinalValues([(c, v) for c, v in [("task", "completion_time")] if c in components

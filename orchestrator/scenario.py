@@ -206,6 +206,9 @@ def load_scenario(path: str | Path, *, seed: int | None = None, overrides: list[
                   master: MasterKind | None = None) -> Scenario:
     """Load, merge and resolve a scenario file; raises ScenarioError listing every problem."""
     path = Path(path)
+    if path.suffix.lower() == ".ssp":   # an exported system: orchestrator.ssp reads it into the same Scenario
+        from .ssp import load_ssp
+        return load_ssp(path, seed=seed, overrides=overrides, master=master)
     problems: list[Problem] = []
     layers = _load_layers(path, problems)
     if problems:

@@ -180,7 +180,7 @@ def check_structure(structure: SystemStructure, ports: dict[str, dict[str, PortS
         if sp is not None and dp is not None:
             if sp.type != dp.type:
                 problems.append(Problem(conn.where, f"{conn}: type mismatch, {sp.type} -> {dp.type}"))
-            if (sp.unit or "") != (dp.unit or ""):
+            if sp.unit and dp.unit and sp.unit != dp.unit:   # no unit declared: nothing to compare
                 problems.append(Problem(conn.where, f"{conn}: unit mismatch, '{sp.unit or '1'}' -> "
                                                     f"'{dp.unit or '1'}' (teleop does no unit conversion)"))
         key = (conn.dst, conn.dst_var)

@@ -1,0 +1,222 @@
+"""Drivers that run an exported .ssp in other FMI tools (and in teleop), for the tests and bench/.
+
+Each driver steps the system ``steps`` macro steps and returns a Run: the
+values of ``variables`` (``component.variable``, Real outputs) after every
+step, rows 1..steps (row k at t0 + k h), the values at t0 where the tool
+shows them, and the seconds per macro step (``timing``: only that). Every tool runs
+in its own process (``in_subprocess``): a crash in a foreign library ends
+that process, not the test session, and each host loads the FMUs as it
+would alone.
+
+    python tests/foreign_hosts.py TOOL SSP STEPS --out result.json [--var comp.var ...] [--time]
+
+TOOL: teleop (master from --master, default jacobi), libcosim, ecos, fmpy.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import stat
+import subprocess
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+Trajectories = dict[str, list[float]]
+
+
+@dataclass
+class Run:
+    rows: Trajectories
+    initial: dict[str, float]
+    seconds_per_step: float
+TOOLS = ("teleop", "libcosim", "ecos", "fmpy")
+
+
+def ecos_binaries() -> dict[str, Path]:
+    """ecospy's bundled programs, made runnable: its wheel ships them without the run bits."""
+    import ecospy
+
+    folder = Path(ecospy.__file__).parent / "binaries"
+    out = {}
+    for name in ("ecos", "proxyfmu"):
+        path = folder / name
+        if path.is_file():
+            mode = path.stat().st_mode
+            if not mode & stat.S_IXUSR:
+                path.chmod(mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+            out[name] = path
+    return out
+
+
+def _split(var: str) -> tuple[str, str]:
+    comp, name = var.split(".", 1)
+    return comp, name
+
+
+def run_teleop(ssp: Path, steps: int, variables: list[str], master: str = "jacobi",
+               timing: bool = False) -> Run:
+    """teleop's own master on the .ssp (Jacobi unless told otherwise)."""
+    from orchestrator.master import Master
+    from orchestrator.observers import Recorder
+    from orchestrator.run import prepare_components
+    from orchestrator.scenario import load_scenario
+
+    scenario = load_scenario(ssp, master=master)  # type: ignore[arg-type]
+    s = scenario.structure
+    s.stop = []                              # exactly `steps` steps: other tools have no stop rules
+    s.stop_time = s.start_time + steps * s.step
+    s.record_every = 1
+    s.record = [] if timing else [_split(v) for v in variables]
+    components = prepare_components(scenario)
+    recorder = Recorder(s.record)
+    master_ = Master(s, components, [] if timing else [recorder])
+    recorder.prepare(master_)
+    result = master_.run()
+    if result.outcome == "error":
+        raise RuntimeError(str(result.error))
+    columns = {} if timing else {v: recorder.column(v) for v in variables}
+    return Run({v: c[1:] for v, c in columns.items()}, {v: c[0] for v, c in columns.items()},
+               result.loop_seconds / max(result.steps, 1))
+
+
+def run_libcosim(ssp: Path, steps: int, variables: list[str], timing: bool = False) -> Run:
+    """libcosimpy: CosimExecution.from_ssp_file (step size from the OSP annotation), a last-value observer."""
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.WARNING)
+    ex = CosimExecution.from_ssp_file(str(ssp))
+    index = {s.name.decode(): s.index for s in ex.slave_infos()}
+    refs = {(name, v.name.decode()): v.reference for name, i in index.items() for v in ex.slave_variables(i)}
+    if timing:
+        ex.step(1)                           # libcosim initialises in its first step: keep that out
+        t0 = time.perf_counter()
+        ex.step(steps)
+        return Run({}, {}, (time.perf_counter() - t0) / steps)
+    observer = CosimObserver.create_last_value()
+    ex.add_observer(observer)
+    by_slave: dict[str, list[str]] = {}
+    for v in variables:
+        by_slave.setdefault(_split(v)[0], []).append(v)
+    values: Trajectories = {v: [] for v in variables}
+    for _ in range(steps):
+        ex.step(1)
+        for comp, vs in by_slave.items():
+            for v, x in zip(vs, observer.last_real_values(index[comp], [refs[_split(v)] for v in vs])):
+                values[v].append(x)
+    return Run(values, {}, float("nan"))
+
+
+def run_ecos(ssp: Path, steps: int, variables: list[str], timing: bool = False) -> Run:
+    """ecospy in-process: EcosSimulation(ssp_path=...), the parameter set applied by name."""
+    from ecospy import EcosLib, EcosSimulation
+
+    from orchestrator.scenario import load_scenario
+    from orchestrator.ssp import PARAMETER_SET
+
+    ecos_binaries()
+    EcosLib.set_log_level("warn")
+    step = load_scenario(ssp).structure.step       # ecos reads no step from the SSP
+    sim = EcosSimulation(ssp_path=str(ssp), step_size=step)
+    try:
+        sim.init(parameter_set=PARAMETER_SET)
+        if timing:
+            t0 = time.perf_counter()
+            sim.step(steps)
+            return Run({}, {}, (time.perf_counter() - t0) / steps)
+        ids = [(v, "::".join(_split(v))) for v in variables]
+        initial = {v: sim.get_real(ident) for v, ident in ids}
+        values: Trajectories = {v: [] for v in variables}
+        for _ in range(steps):
+            sim.step()
+            for v, ident in ids:
+                values[v].append(sim.get_real(ident))
+        sim.terminate()
+        return Run(values, initial, float("nan"))
+    finally:
+        sim.free()
+
+
+def fmpy_parameter_set(ssp: Path) -> Any:
+    """The SSP's bindings as the ParameterSet fmpy.ssp.simulate_ssp wants (it does not apply bindings itself)."""
+    from fmpy.ssp.ssd import Parameter, ParameterSet
+
+    from orchestrator.scenario import load_scenario
+
+    ps = ParameterSet(name="teleop")
+    for name, spec in load_scenario(ssp).structure.components.items():
+        for key, value in {**spec.parameters, **spec.inputs}.items():
+            p = Parameter(name=f"{name}.{key}")
+            p.value = value
+            ps.parameters.append(p)
+    return ps
+
+
+def run_fmpy(ssp: Path, steps: int, variables: list[str], timing: bool = False) -> Run:
+    """fmpy.ssp.simulate_ssp. Its row k (time t_k) holds the values after step k, so rows shift by one."""
+    from fmpy.ssp.simulation import simulate_ssp
+
+    from orchestrator.scenario import load_scenario
+
+    s = load_scenario(ssp).structure
+    t0 = time.perf_counter()
+    # stop half a step early: simulate_ssp sums the time (t += h) and runs while t < stop
+    rows = simulate_ssp(str(ssp), start_time=s.start_time, stop_time=s.start_time + (steps - 0.5) * s.step,
+                        step_size=s.step, parameter_set=fmpy_parameter_set(ssp))
+    elapsed = time.perf_counter() - t0
+    if len(rows) != steps:
+        raise RuntimeError(f"simulate_ssp made {len(rows)} steps, not {steps}")
+    if timing:
+        return Run({}, {}, elapsed / steps)
+    return Run({v: [float(x) for x in rows[v]] for v in variables}, {}, float("nan"))
+
+
+DRIVERS = {"teleop": run_teleop, "libcosim": run_libcosim, "ecos": run_ecos, "fmpy": run_fmpy}
+
+
+def in_subprocess(tool: str, ssp: Path, steps: int, variables: list[str], *, timing: bool = False,
+                  master: str = "jacobi", env: dict[str, str] | None = None,
+                  timeout: float = 900) -> Run:
+    """Run one driver in a fresh Python process; returns what it returns."""
+    out = ssp.with_name(f"{ssp.stem}.{tool}.{os.getpid()}.json")
+    cmd = [sys.executable, str(Path(__file__).resolve()), tool, str(ssp), str(steps), "--out", str(out),
+           "--master", master, *(["--time"] if timing else []), *[a for v in variables for a in ("--var", v)]]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
+    if proc.returncode != 0:
+        raise RuntimeError(f"{tool} on {ssp.name} failed (exit {proc.returncode}):\n{proc.stderr[-3000:]}")
+    data = json.loads(out.read_text())
+    out.unlink()
+    return Run(**data)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("tool", choices=TOOLS)
+    parser.add_argument("ssp", type=Path)
+    parser.add_argument("steps", type=int)
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--var", action="append", default=[])
+    parser.add_argument("--master", default="jacobi", choices=["jacobi", "gauss-seidel"])
+    parser.add_argument("--time", action="store_true", help="time the stepping only (no values)")
+    args = parser.parse_args(argv)
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    kwargs: dict[str, Any] = {"timing": args.time}
+    if args.tool == "teleop":
+        kwargs["master"] = args.master
+    run = DRIVERS[args.tool](args.ssp, args.steps, args.var, **kwargs)
+    part = args.out.with_name(args.out.name + ".part")
+    part.write_text(json.dumps(asdict(run)))
+    os.replace(part, args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
