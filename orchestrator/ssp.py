@@ -123,7 +123,8 @@ def export_ssp(scenario: Scenario, out: Path) -> ExportReport:
     every = {n: c.every for n, c in structure.components.items() if c.every != 1}
     if every:
         notes.append("decimation (" + ", ".join(f"{n} every {k}" for n, k in every.items()) + ") is an OSP "
-                     "StepSizeHint: libcosim honours it; ecos and fmpy step every component at the base step")
+                     "StepSizeHint: libcosim passes a decimated component's outputs on when its long step ends "
+                     "(teleop: as soon as it is taken); ecos and fmpy step every component at the base step")
     if structure.stop:
         notes.append("stop rules (" + ", ".join(f"{r.component}.{r.variable}" for r in structure.stop) + ") are "
                      "teleop's: other tools run to the stop time")
