@@ -38,7 +38,7 @@ from lxml import etree
 
 from fmus.models.noise import derive_seed
 
-from .component import PortSpec, TeleopError
+from .component import PortSpec
 from .fmu_component import FmuComponent, file_sha256
 from .scenario import Scenario, ScenarioError, parse_override
 from .structure import (ComponentSpec, Connection, MasterKind, Problem, StopRule, StructureError,
@@ -393,42 +393,88 @@ class _Reader:
 def load_ssp(path: str | Path, *, seed: int | None = None, overrides: list[str] | None = None,
              master: MasterKind | None = None) -> Scenario:
     """An .ssp archive as a Scenario (``teleop run x.ssp``); raises ScenarioError listing every problem."""
-    from fmpy import read_model_description
-
     path = Path(path)
     if not path.is_file():
         raise ScenarioError([Problem("", f"SSP file {path} does not exist")])
-    root_dir = unpacked_ssp(path)
-    r = _Reader(path, root_dir)
+    r = _Reader(path, unpacked_ssp(path))
     ssd = r.parse(SSD_NAME)
-    if ssd is None:
-        raise ScenarioError(r.problems)
-    if ssd.tag != _q(NS_SSD, "SystemStructureDescription"):
-        r.problem(ssd, f"the root element must be ssd:SystemStructureDescription in {NS_SSD}")
-        raise ScenarioError(r.problems)
-    system = ssd.find("ssd:System", namespaces=NSMAP)
+    system = None if ssd is None else ssd.find("ssd:System", namespaces=NSMAP)
+    if ssd is not None and system is None:
+        r.problem(ssd, f"no ssd:System in an ssd:SystemStructureDescription ({NS_SSD})")
     if system is None:
-        r.problem(ssd, "no ssd:System")
         raise ScenarioError(r.problems)
+    found = _components(r, system)
+    connections = _connections(r, system)
+    comps = found.comps
+    connected = {(c.dst, c.dst_var) for c in connections}
+    for cname, spec in comps.items():
+        for iname in [i for i in spec.inputs if (cname, i) in connected]:
+            del spec.inputs[iname]    # a start value for a connected input: the connection sets it
+        for port in found.ports[cname].values():    # other SSP hosts leave an unbound input at its start value
+            if port.causality == "input" and (cname, port.name) not in connected and port.name not in spec.inputs \
+                    and port.start is not None:
+                spec.inputs[port.name] = _typed(port, port.start)
+    start_time, step, stop_time = _experiment(r, ssd, found.default_steps)
+    if r.problems:
+        raise ScenarioError(r.problems)
+    t = _settings(r, ssd, found, step)
+    if seed is not None and seed != t.seed:
+        for cname in t.derived_seeds:       # the file's seeds came from its scenario seed: derive them anew
+            comps[cname].parameters.pop("seed", None)
+    run_seed = t.seed if seed is None else seed
+    t.experiment["seed"] = run_seed
+    _override(comps, found.ports, overrides or [])
+
     name = ssd.get("name") or system.get("name") or path.stem
-    teleop = ssd.find(f"ssd:Annotations/ssc:Annotation[@type='{TELEOP_ANNOTATION}']/{{{NS_TELEOP}}}Scenario",
-                      namespaces=NSMAP)
+    structure = SystemStructure(
+        name=name, components=comps, connections=connections, order=t.order, step=step, stop_time=stop_time,
+        start_time=start_time, record=t.record, record_every=t.record_every, stop=t.stop,
+        master=master or t.master, realtime=t.realtime,
+        where={k: str(path) for k in ("order", "record", "step", "stop_time", "record_every")})
+    resolved = {
+        "file": str(path),
+        "ssp": {"sha256": file_sha256(path), "teleop_annotation": t.annotated},
+        "name": name,
+        "description": system.get("description", ""),
+        "experiment": t.experiment,
+        "master": structure.master,
+        "step": step,
+        "stop_time": stop_time,
+        "record_every": t.record_every,
+        "order": t.order,
+        "components": {n: {"kind": "fmu", "ref": Path(c.ref).name, "every": c.every, "options": {},
+                           "parameters": dict(sorted(c.parameters.items())), "inputs": dict(sorted(c.inputs.items()))}
+                       for n, c in comps.items()},
+        "connections": [str(c) for c in connections],
+    }
+    return Scenario(path, structure, run_seed, t.experiment, resolved, {})
+
+
+@dataclass
+class _Found:
+    """The components of an SSP and what their FMUs declare."""
+
+    comps: dict[str, ComponentSpec] = field(default_factory=dict)
+    ports: dict[str, dict[str, PortSpec]] = field(default_factory=dict)
+    outputs: list[tuple[str, str]] = field(default_factory=list)
+    """Declared output connectors, in file order."""
+    step_hints: dict[str, float] = field(default_factory=dict)
+    default_steps: list[float] = field(default_factory=list)
+
+
+def _components(r: _Reader, system: Any) -> _Found:
+    from fmpy import read_model_description
+
+    found = _Found()
     for el in system.iterfind("ssd:Connectors/ssd:Connector", namespaces=NSMAP):
         r.problem(el, f"system connector '{el.get('name')}': teleop runs closed systems; connect the "
                       "components to each other")
     for el in system.iterfind("ssd:Elements/ssd:System", namespaces=NSMAP):
         r.problem(el, f"nested system '{el.get('name')}': flatten it into the top-level system")
-
-    comps: dict[str, ComponentSpec] = {}
-    ports: dict[str, dict[str, PortSpec]] = {}
-    declared_outputs: list[tuple[str, str]] = []
-    step_hints: dict[str, float] = {}
-    default_steps: list[float] = []
     for el in system.iterfind("ssd:Elements/ssd:Component", namespaces=NSMAP):
         cname, source = el.get("name"), el.get("source", "")
         if el.get("type", FMU_TYPE) != FMU_TYPE:
-            r.problem(el, f"component '{cname}' is of type {el.get('type')!r}; teleop runs FMUs "
-                          f"({FMU_TYPE}) only")
+            r.problem(el, f"component '{cname}' is of type {el.get('type')!r}; teleop runs FMUs ({FMU_TYPE}) only")
             continue
         fmu_path = r.inside(el, source)
         if fmu_path is None:
@@ -438,135 +484,130 @@ def load_ssp(path: str | Path, *, seed: int | None = None, overrides: list[str] 
         except Exception as e:  # fmpy raises plain exceptions for broken FMUs
             r.problem(el, f"component '{cname}': cannot read {source}: {e}")
             continue
-        ports[cname] = {v.name: PortSpec(v.name, v.causality, v.type, v.unit, v.description or "", v.start)
-                        for v in md.modelVariables}
+        ports = found.ports[cname] = {v.name: PortSpec(v.name, v.causality, v.type, v.unit, v.description or "",
+                                                       v.start) for v in md.modelVariables}
         if md.defaultExperiment is not None and md.defaultExperiment.stepSize:
-            default_steps.append(float(md.defaultExperiment.stepSize))
+            found.default_steps.append(float(md.defaultExperiment.stepSize))
         for conn in el.iterfind("ssd:Connectors/ssd:Connector", namespaces=NSMAP):
-            port = ports[cname].get(conn.get("name"))
-            if port is None:
+            if conn.get("name") not in ports:
                 r.problem(conn, f"component '{cname}' has no variable '{conn.get('name')}' in {source}")
             elif conn.get("kind") == "output":
-                declared_outputs.append((cname, port.name))
+                found.outputs.append((cname, conn.get("name")))
         hint = el.find(f"ssd:Annotations/ssc:Annotation[@type='{OSP_ANNOTATION}']/{{{NS_OSP}}}StepSizeHint",
                        namespaces=NSMAP)
         if hint is not None:
-            step_hints[cname] = float(hint.get("value"))
-        comps[cname] = ComponentSpec(cname, "fmu", str(fmu_path), where=r.where(el))
+            found.step_hints[cname] = float(hint.get("value"))
+        found.comps[cname] = ComponentSpec(cname, "fmu", str(fmu_path), where=r.where(el))
         for pname, value, file, pel in r.bindings(el):
-            _bind(r, comps[cname], ports[cname], pname, value, file, pel)
+            _bind(r, found.comps[cname], ports, pname, value, file, pel)
     for pname, value, file, pel in r.bindings(system):       # system level: names are component.variable
         comp, _, var = pname.partition(".")
-        if comp in comps and var:
-            _bind(r, comps[comp], ports[comp], var, value, file, pel)
+        if comp in found.comps and var:
+            _bind(r, found.comps[comp], found.ports[comp], var, value, file, pel)
         else:
             r.problem(pel, f"system parameter '{pname}' names no component.variable of this system", file)
+    return found
 
-    connections = []
+
+_TRANSFORMATIONS = ("LinearTransformation", "BooleanMappingTransformation", "IntegerMappingTransformation",
+                    "EnumerationMappingTransformation")
+
+
+def _connections(r: _Reader, system: Any) -> list[Connection]:
+    out = []
     for el in system.iterfind("ssd:Connections/ssd:Connection", namespaces=NSMAP):
         a, av, b, bv = (el.get(k) for k in ("startElement", "startConnector", "endElement", "endConnector"))
         if not a or not b:
-            continue        # to a system connector: reported above
-        if any(isinstance(c.tag, str) and etree.QName(c).localname in ("LinearTransformation",
-               "BooleanMappingTransformation", "IntegerMappingTransformation", "EnumerationMappingTransformation")
-               for c in el):
+            continue        # to a system connector: reported with the connectors
+        if any(isinstance(c.tag, str) and etree.QName(c).localname in _TRANSFORMATIONS for c in el):
             r.problem(el, f"connection {a}.{av} -> {b}.{bv} has a transformation; teleop connects values as they "
                           "are: put the conversion in an FMU")
-        connections.append(Connection(a, av, b, bv, r.where(el)))
-    connected = {(c.dst, c.dst_var) for c in connections}
-    for cname, spec in comps.items():
-        for iname in [i for i in spec.inputs if (cname, i) in connected]:
-            del spec.inputs[iname]    # a start value for a connected input: the connection sets it
-        for port in ports[cname].values():    # other SSP hosts leave an unbound input at its start value
-            if port.causality == "input" and (cname, port.name) not in connected and port.name not in spec.inputs \
-                    and port.start is not None:
-                spec.inputs[port.name] = _typed(port, port.start)
+        out.append(Connection(a, av, b, bv, r.where(el)))
+    return out
 
-    experiment_el = ssd.find("ssd:DefaultExperiment", namespaces=NSMAP)
-    start_time = float(experiment_el.get("startTime", 0.0)) if experiment_el is not None else 0.0
-    stop_time = experiment_el.get("stopTime") if experiment_el is not None else None
-    osp_step = ssd.find(f"ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation[@type='{OSP_ANNOTATION}']/"
-                        f"{{{NS_OSP}}}Algorithm/{{{NS_OSP}}}FixedStepAlgorithm", namespaces=NSMAP)
+
+def _experiment(r: _Reader, ssd: Any, default_steps: list[float]) -> tuple[float, float, float]:
+    """Start time, step and stop time: teleop's annotation, else the OSP one, else the FMUs' default step."""
+    experiment = ssd.find("ssd:DefaultExperiment", namespaces=NSMAP)
+    start = float(experiment.get("startTime", 0.0)) if experiment is not None else 0.0
+    stop = experiment.get("stopTime") if experiment is not None else None
+    teleop = _teleop_element(ssd)
+    osp = ssd.find(f"ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation[@type='{OSP_ANNOTATION}']/"
+                   f"{{{NS_OSP}}}Algorithm/{{{NS_OSP}}}FixedStepAlgorithm", namespaces=NSMAP)
     if teleop is not None:
         step = float(teleop.get("step"))
-    elif osp_step is not None:
-        step = float(osp_step.get("baseStepSize"))
+    elif osp is not None:
+        step = float(osp.get("baseStepSize"))
     elif default_steps:
         step = min(default_steps)
     else:
         step = 0.0
         r.problem(ssd, "no step size: add <ssd:DefaultExperiment> with an OSP FixedStepAlgorithm annotation "
                        "(baseStepSize) or give the FMUs a DefaultExperiment stepSize")
-    if stop_time is None:
-        r.problem(experiment_el if experiment_el is not None else ssd,
+    if stop is None:
+        r.problem(experiment if experiment is not None else ssd,
                   "no stop time: add <ssd:DefaultExperiment stopTime=\"...\"/>")
-    if r.problems:
-        raise ScenarioError(r.problems)
+        stop = "0"
+    return start, step, float(stop)
 
-    order = list(comps)
-    record, stop_rules, record_every, master_kind, realtime, file_seed = declared_outputs, [], 5, "gauss-seidel", \
-        False, 0
-    experiment: dict[str, Any] = {}
-    derived: set[str] = set()
-    if teleop is not None:
-        t = teleop
-        order = (t.findtext(_q(NS_TELEOP, "Order")) or "").split()
-        record = [split_variable(v) for v in (t.findtext(_q(NS_TELEOP, "Record")) or "").split()]
-        stop_rules = [StopRule(*split_variable(s.get("when")), s.get("outcome"), r.where(s))
-                      for s in t.iterfind(_q(NS_TELEOP, "Stop"))]
-        record_every, master_kind = int(t.get("record_every", 5)), t.get("master", "gauss-seidel")
-        realtime, file_seed = t.get("realtime") == "true", int(t.get("seed", 0))
-        for c in t.iterfind(_q(NS_TELEOP, "Component")):
-            if c.get("name") in comps:
-                comps[c.get("name")].every = int(c.get("every", 1))
-                if c.get("derivedSeed") == "true":
-                    derived.add(c.get("name"))
-        experiment = json.loads(t.findtext(_q(NS_TELEOP, "Experiment")) or "{}")
-    else:
-        for cname, hint in step_hints.items():
-            comps[cname].every = max(1, int(round(hint / step)))
-    if seed is not None and seed != file_seed:
-        for cname in derived:          # the file's seeds came from its scenario seed: derive them anew
-            comps[cname].parameters.pop("seed", None)
-    run_seed = file_seed if seed is None else seed
-    experiment["seed"] = run_seed
 
-    override_problems = []
-    for text in overrides or []:
+def _teleop_element(ssd: Any) -> Any:
+    return ssd.find(f"ssd:Annotations/ssc:Annotation[@type='{TELEOP_ANNOTATION}']/{{{NS_TELEOP}}}Scenario",
+                    namespaces=NSMAP)
+
+
+@dataclass
+class _Settings:
+    """What a run needs beyond the SSP: from teleop's annotation, or what other tools would do."""
+
+    order: list[str]
+    record: list[tuple[str, str]]
+    stop: list[StopRule] = field(default_factory=list)
+    record_every: int = 5
+    master: MasterKind = "gauss-seidel"
+    realtime: bool = False
+    seed: int = 0
+    derived_seeds: set[str] = field(default_factory=set)
+    experiment: dict[str, Any] = field(default_factory=dict)
+    annotated: bool = False
+
+
+def _settings(r: _Reader, ssd: Any, found: _Found, step: float) -> _Settings:
+    t = _teleop_element(ssd)
+    if t is None:       # another tool's SSP: element order, every declared output, the OSP step hints
+        for cname, hint in found.step_hints.items():
+            found.comps[cname].every = max(1, int(round(hint / step)))
+        return _Settings(list(found.comps), list(found.outputs))
+    out = _Settings((t.findtext(_q(NS_TELEOP, "Order")) or "").split(),
+                    [split_variable(v) for v in (t.findtext(_q(NS_TELEOP, "Record")) or "").split()],
+                    [StopRule(*split_variable(s.get("when")), s.get("outcome"), r.where(s))
+                     for s in t.iterfind(_q(NS_TELEOP, "Stop"))],
+                    int(t.get("record_every", 5)), t.get("master", "gauss-seidel"), t.get("realtime") == "true",
+                    int(t.get("seed", 0)), annotated=True,
+                    experiment=json.loads(t.findtext(_q(NS_TELEOP, "Experiment")) or "{}"))
+    for c in t.iterfind(_q(NS_TELEOP, "Component")):
+        if c.get("name") in found.comps:
+            found.comps[c.get("name")].every = int(c.get("every", 1))
+            if c.get("derivedSeed") == "true":
+                out.derived_seeds.add(c.get("name"))
+    return out
+
+
+def _override(comps: dict[str, ComponentSpec], ports: dict[str, dict[str, PortSpec]], overrides: list[str]) -> None:
+    """``--set component.variable=value`` on an SSP's resolved parameters and constant inputs."""
+    problems = []
+    for text in overrides:
         key, value = parse_override(text)
         comp, _, var = key.partition(".")
         if comp not in comps or not var:
-            override_problems.append(Problem(f"--set {text}", f"'{key}': an SSP carries resolved component "
-                                             f"parameters; set component.parameter (components: {', '.join(comps)})"))
-        elif ports[comp].get(var) is not None and ports[comp][var].causality == "input":
+            problems.append(Problem(f"--set {text}", f"'{key}': an SSP carries resolved component parameters; "
+                                                     f"set component.parameter (components: {', '.join(comps)})"))
+        elif var in ports[comp] and ports[comp][var].causality == "input":
             comps[comp].inputs[var] = value
         else:
             comps[comp].parameters[var] = value
-    if override_problems:
-        raise ScenarioError(override_problems)
-
-    structure = SystemStructure(
-        name=name, components=comps, connections=connections, order=order, step=step,
-        stop_time=float(stop_time), start_time=start_time, record=record, record_every=record_every,
-        stop=stop_rules, master=master or master_kind, realtime=realtime,
-        where={k: str(path) for k in ("order", "record", "step", "stop_time", "record_every")})
-    resolved = {
-        "file": str(path),
-        "ssp": {"sha256": file_sha256(path), "teleop_annotation": teleop is not None},
-        "name": name,
-        "description": system.get("description", ""),
-        "experiment": experiment,
-        "master": structure.master,
-        "step": step,
-        "stop_time": structure.stop_time,
-        "record_every": record_every,
-        "order": order,
-        "components": {n: {"kind": "fmu", "ref": Path(c.ref).name, "every": c.every, "options": {},
-                           "parameters": dict(sorted(c.parameters.items())), "inputs": dict(sorted(c.inputs.items()))}
-                       for n, c in comps.items()},
-        "connections": [str(c) for c in connections],
-    }
-    return Scenario(path, structure, run_seed, experiment, resolved, {})
+    if problems:
+        raise ScenarioError(problems)
 
 
 def _bind(r: _Reader, spec: ComponentSpec, ports: dict[str, PortSpec], name: str, value: Any, file: str,
