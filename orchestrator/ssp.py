@@ -97,20 +97,9 @@ def export_ssp(scenario: Scenario, out: Path) -> ExportReport:
             raise StructureError(problems)
         fmus = {n: c for n, c in components.items() if isinstance(c, FmuComponent)}
         files = _resource_names(fmus)
-        ssd = _ssd_xml(scenario, fmus, files)
-        ssvs = {name: _ssv_xml(name, fmus[name], {**spec.inputs, **spec.parameters})
+        ssvs = {name: _ssv_xml(fmus[name], {**spec.inputs, **spec.parameters})
                 for name, spec in structure.components.items() if spec.parameters or spec.inputs}
-        for name, ssv in ssvs.items():
-            component = ssd.find(f"ssd:System/ssd:Elements/ssd:Component[@name='{name}']", namespaces=NSMAP)
-            bindings = etree.SubElement(component, _q(NS_SSD, "ParameterBindings"))
-            etree.SubElement(bindings, _q(NS_SSD, "ParameterBinding"), source=f"resources/{name}.ssv")
-        # ParameterBindings must come before a component's Annotations (SSP 1.0 schema order).
-        for component in ssd.iterfind("ssd:System/ssd:Elements/ssd:Component", namespaces=NSMAP):
-            annotations = component.find("ssd:Annotations", namespaces=NSMAP)
-            if annotations is not None:
-                component.remove(annotations)
-                component.append(annotations)
-        entries: dict[str, bytes | Path] = {SSD_NAME: _xml_bytes(ssd)}
+        entries: dict[str, bytes | Path] = {SSD_NAME: _xml_bytes(_ssd_xml(scenario, fmus, files, set(ssvs)))}
         for name, ssv in ssvs.items():
             entries[f"resources/{name}.ssv"] = _xml_bytes(ssv)
         for sha, (file_name, path) in files.items():
@@ -149,7 +138,8 @@ def _resource_names(fmus: dict[str, FmuComponent]) -> dict[str, tuple[str, Path]
     return out
 
 
-def _ssd_xml(scenario: Scenario, fmus: dict[str, FmuComponent], files: dict[str, tuple[str, Path]]) -> Any:
+def _ssd_xml(scenario: Scenario, fmus: dict[str, FmuComponent], files: dict[str, tuple[str, Path]],
+             bound: set[str]) -> Any:
     s = scenario.structure
     # Every namespace on the root: libcosim reads an xmlns attribute on osp:Algorithm as an unknown algorithm.
     root = etree.Element(_q(NS_SSD, "SystemStructureDescription"),
@@ -176,6 +166,9 @@ def _ssd_xml(scenario: Scenario, fmus: dict[str, FmuComponent], files: dict[str,
             if port.type == "Real" and port.unit:
                 typ.set("unit", port.unit)
                 units.setdefault(port.unit, _unit_definition(fmu, port.unit))
+        if name in bound:
+            etree.SubElement(etree.SubElement(comp, _q(NS_SSD, "ParameterBindings")), _q(NS_SSD, "ParameterBinding"),
+                             source=f"resources/{name}.ssv")
         every = s.components[name].every
         if every != 1:
             ann = etree.SubElement(etree.SubElement(comp, _q(NS_SSD, "Annotations")), _q(NS_SSC, "Annotation"),
@@ -234,7 +227,7 @@ def _teleop_annotation(parent: Any, scenario: Scenario) -> None:
     etree.SubElement(t, _q(NS_TELEOP, "Experiment")).text = json.dumps(scenario.experiment, sort_keys=True)
 
 
-def _ssv_xml(component: str, fmu: FmuComponent, values: dict[str, Any]) -> Any:
+def _ssv_xml(fmu: FmuComponent, values: dict[str, Any]) -> Any:
     root = etree.Element(_q(NS_SSV, "ParameterSet"), nsmap={"ssv": NS_SSV, "ssc": NS_SSC}, version="1.0",
                          name=PARAMETER_SET)
     params = etree.SubElement(root, _q(NS_SSV, "Parameters"))
