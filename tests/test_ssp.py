@@ -98,6 +98,7 @@ def test_the_same_system_comes_back(pfb_ssp: Path) -> None:
     assert back.seed == original.seed and back.experiment == original.experiment
 
 
+@pytest.mark.slow
 def test_teleop_run_ssp_gives_the_yaml_runs_trace(pfb_ssp: Path, tmp_path: Path) -> None:
     runs = {}
     for label, source in (("yaml", PFB), ("ssp", pfb_ssp)):
