@@ -75,34 +75,47 @@ def ensure_fmus(names: list[str] | None = None) -> dict[str, Path]:
 
 
 def build_fmu(name: str, dest: Path) -> Path:
-    """Build one FMU to ``dest`` (a .fmu path), deterministically."""
+    """Build one of our FMUs to ``dest`` (a .fmu path), deterministically."""
+    return build_slave_fmu(PACKAGE_DIR / f"{FMU_MODULES[name]}.py", dest, documentation_html(name))
+
+
+def build_slave_fmu(script: Path, dest: Path, documentation: str | None = None) -> Path:
+    """Build the slave class in ``script`` (which may import ``fmus``) into ``dest``, deterministically.
+
+    The ``fmus`` package (base class and models) goes into the FMU's resources, so the FMU
+    runs in any host. Tests use this for FMUs of their own (e.g. one that fails on purpose).
+    """
     from pythonfmu import FmuBuilder
 
+    script = Path(script).resolve()
+    dest = Path(dest)
     dest.parent.mkdir(parents=True, exist_ok=True)
-    module = FMU_MODULES[name]
-    with tempfile.TemporaryDirectory(prefix=f"teleop-build-{name}-") as tmp:
+    module = script.stem
+    with tempfile.TemporaryDirectory(prefix=f"teleop-build-{module}-") as tmp:
         tmp_dir = Path(tmp)
         stage = tmp_dir / "src"
         (stage / "fmus" / "models").mkdir(parents=True)
         for path in bundled_files():
             shutil.copy2(path, stage / path.relative_to(PACKAGE_DIR.parent))
-        script = stage / f"{module}.py"
-        shutil.copy2(PACKAGE_DIR / f"{module}.py", script)
-        docs = tmp_dir / "documentation"
-        docs.mkdir()
-        (docs / "index.html").write_text(documentation_html(name), encoding="utf-8")
+        staged_script = stage / script.name
+        shutil.copy2(script, staged_script)
+        docs = None
+        if documentation is not None:
+            docs = tmp_dir / "documentation"
+            docs.mkdir()
+            (docs / "index.html").write_text(documentation, encoding="utf-8")
         saved_path, saved_modules = list(sys.path), set(sys.modules)
         try:
-            raw = FmuBuilder.build_FMU(script, dest=tmp_dir / "raw", project_files=[stage / "fmus"],
+            raw = FmuBuilder.build_FMU(staged_script, dest=tmp_dir / "raw", project_files=[stage / "fmus"],
                                        documentation_folder=docs)
         finally:
             # pythonfmu's builder puts the script folder on sys.path and imports the script:
             # leave the host interpreter as it was.
             sys.path[:] = saved_path
             for mod in set(sys.modules) - saved_modules:
-                if mod == module or mod.startswith("pythonfmu_"):
+                if mod == module:
                     del sys.modules[mod]
-        tmp_out = tmp_dir / f"{name}.fmu"
+        tmp_out = tmp_dir / "out.fmu"
         _rewrite_deterministic(Path(raw), tmp_out)
         part = dest.with_name(f".{dest.name}.{os.getpid()}.part")
         shutil.copyfile(tmp_out, part)

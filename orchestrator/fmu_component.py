@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import itertools
 import tempfile
 import threading
+import weakref
 from ctypes import byref, c_double, c_int, c_size_t, c_uint, c_void_p
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -29,6 +31,7 @@ from .component import Component, ComponentError, PortSpec
 
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
 FMI_DISCARD = 2
+FMI_FATAL = 4
 
 _extract_lock = threading.Lock()
 _extracted: dict[str, str] = {}
@@ -76,6 +79,7 @@ class FmuComponent(Component):
             for v in self.md.modelVariables if v.causality in ("parameter", "calculatedParameter", "input", "output")
         }
         self._fmu: FMU2Slave | None = None
+        self._fatal = False
         self._messages: list[str] = []
         self._time = c_double(0.0)
         self._step = c_double(0.0)
@@ -100,18 +104,8 @@ class FmuComponent(Component):
         unzipped = _unpacked(self.path, self.sha256)
         self._fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipped,
                               modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=self.name)
-        self._callbacks = fmi2CallbackFunctions()
-        self._logger = fmi2CallbackLoggerTYPE(self._log)
-        self._callbacks.logger = self._logger
-        from fmpy.fmi2 import defaultCallbacks
-        self._callbacks.allocateMemory = defaultCallbacks.allocateMemory
-        self._callbacks.freeMemory = defaultCallbacks.freeMemory
-        try:
-            from fmpy.logging import addLoggerProxy
-            addLoggerProxy(byref(self._callbacks))
-        except Exception:  # without the proxy, messages arrive unformatted; still better than none
-            pass
-        self._guarded("fmi2Instantiate", lambda: self._fmu.instantiate(callbacks=self._callbacks))
+        self._callbacks = _callbacks_for(self)
+        self._guarded("fmi2Instantiate", lambda: self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True))
         self._guarded("fmi2SetupExperiment", lambda: self._fmu.setupExperiment(startTime=start_time))
         self._step.value = step_size
         self._lib = lib = ctypes.PyDLL(self._fmu.dll._name) if self.made_by_pythonfmu else self._fmu.dll
@@ -121,7 +115,7 @@ class FmuComponent(Component):
         self._fmi_do_step, self._fmi_set_real, self._fmi_get_real = lib.fmi2DoStep, lib.fmi2SetReal, lib.fmi2GetReal
 
     def _log(self, env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
-        text = message.decode("utf-8", "replace").strip() if message else ""
+        text = " ".join(message.decode("utf-8", "replace").split()) if message else ""
         if status >= 1 or len(self._messages) < 50:
             self._messages.append(f"[{STATUS[status] if status < len(STATUS) else status}] {text}")
         del self._messages[:-200]
@@ -245,6 +239,8 @@ class FmuComponent(Component):
         self.push_inputs, self.do_step, self.pull_outputs, self.advance = push_inputs, step, pull_outputs, advance
 
     def _check(self, status: int, call: str) -> None:
+        if status >= FMI_FATAL:
+            self._fatal = True
         if status >= FMI_DISCARD:
             name = STATUS[status] if status < len(STATUS) else str(status)
             raise self._failure(call, self._time.value, f"status {name}")
@@ -310,7 +306,10 @@ class FmuComponent(Component):
 
     def close(self) -> None:
         fmu, self._fmu = self._fmu, None
-        if fmu is not None:
+        # After fmi2Fatal the FMI standard allows no further call to the FMU, not even
+        # fmi2FreeInstance; pythonfmu has already torn the instance down and freeing it again
+        # corrupts the interpreter. The instance is left to the process's end.
+        if fmu is not None and not self._fatal:
             try:
                 fmu.freeInstance()
             except Exception:  # closing must not raise; the instance is gone either way
@@ -319,6 +318,40 @@ class FmuComponent(Component):
 
 def _nothing() -> None:
     pass
+
+
+# fmpy's native logger proxy (it formats the variadic message) keeps ONE Python logger for the
+# whole process, so every FMU gets the same logger, and each component's callbacks carry its
+# own componentEnvironment id, by which the messages find their way back.
+_log_targets: "weakref.WeakValueDictionary[int, FmuComponent]" = weakref.WeakValueDictionary()
+_log_ids = itertools.count(1)
+
+
+def _dispatch_log(env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
+    target = _log_targets.get(env or 0)
+    if target is not None:
+        target._log(env, instance, status, category, message)
+
+
+_LOGGER = fmi2CallbackLoggerTYPE(_dispatch_log)
+
+
+def _callbacks_for(component: "FmuComponent") -> fmi2CallbackFunctions:
+    from fmpy.fmi2 import defaultCallbacks
+
+    env = next(_log_ids)
+    _log_targets[env] = component
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = _LOGGER
+    callbacks.allocateMemory = defaultCallbacks.allocateMemory
+    callbacks.freeMemory = defaultCallbacks.freeMemory
+    callbacks.componentEnvironment = env
+    try:
+        from fmpy.logging import addLoggerProxy
+        addLoggerProxy(byref(callbacks))
+    except Exception:  # without the proxy, messages arrive unformatted; still better than none
+        pass
+    return callbacks
 
 
 def _convert(kind: str, value: Any) -> Any:

@@ -248,6 +248,7 @@ def _resolve(path: Path, layers: list[_Layer], seed_override: int | None, overri
     connections: list[Connection] = []
     shared: dict[str, dict[str, Any]] = {}
     params: dict[str, tuple[Scalar, str]] = {}
+    removed: set[str] = set()
 
     for layer in layers:
         m, loc = layer.model, layer.located
@@ -265,8 +266,10 @@ def _resolve(path: Path, layers: list[_Layer], seed_override: int | None, overri
         for name, cm in m.components.items():
             if cm is None:                       # 'name: null' removes the component
                 comps.pop(name, None)
+                removed.add(name)
                 continue
-            current = comps.setdefault(name, {"parameters": {}, "inputs": {}, "options": {}})
+            removed.discard(name)
+            current = comps.setdefault(name, {"parameters": {}, "inputs": {}, "options": {}, "where": {}})
             data = cm.model_dump(exclude_unset=True)
             if "fmu" in data or "adapter" in data:
                 current.pop("fmu", None)
@@ -276,6 +279,8 @@ def _resolve(path: Path, layers: list[_Layer], seed_override: int | None, overri
             for k, v in data.items():
                 if k in ("parameters", "inputs", "options"):
                     current[k].update(v)
+                    if k != "options":
+                        current["where"].update({n: loc.where("components", name, k, n) for n in v})
                 else:
                     current[k] = v
             comp_where[name] = loc.where("components", name)
@@ -299,8 +304,9 @@ def _resolve(path: Path, layers: list[_Layer], seed_override: int | None, overri
         top["master"] = master_override
         where["master"] = "--master"
 
-    # Components that were removed take their connections with them.
-    connections = [c for c in connections if c.src in comps and c.dst in comps]
+    # Components that were removed take their connections with them (others stay, and an
+    # unknown name in them is reported by the structure check).
+    connections = [c for c in connections if c.src not in removed and c.dst not in removed]
     seed = int(top.get("seed", 0))
     experiment: dict[str, Any] = {"seed": seed}
     component_params: dict[str, dict[str, tuple[Scalar, str]]] = {name: {} for name in comps}
@@ -389,9 +395,12 @@ def _resolve(path: Path, layers: list[_Layer], seed_override: int | None, overri
         ref = c[kind]
         if kind == "fmu" and (ref.endswith(".fmu") or "/" in ref):
             ref = str((c["base_dir"] / ref).resolve())
-        params_c = {k: v for k, (v, _) in component_params[name].items()}
+        params_c = dict(c.get("parameters", {}))
+        params_c.update({k: v for k, (v, _) in component_params[name].items()})
+        value_where = dict(c.get("where", {}))
+        value_where.update({k: origin for k, (_, origin) in component_params[name].items()})
         components[name] = ComponentSpec(name, kind, ref, dict(c.get("options", {})), params_c,
-                                         dict(c.get("inputs", {})), c.get("every", 1), w)
+                                         dict(c.get("inputs", {})), c.get("every", 1), w, value_where)
 
     order = [n for n in top.get("order", list(comps)) if n in comps]
     record, stop = [], []

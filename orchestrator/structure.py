@@ -8,6 +8,7 @@ at once, each with where it was written, so a user mends a file in one pass.
 """
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -51,6 +52,11 @@ class ComponentSpec:
     every: int = 1
     """Step every ``every`` macro steps (decimation for slow parts)."""
     where: str = ""
+    value_where: dict[str, str] = field(default_factory=dict)
+    """Where each parameter or constant input value was set, when not where the component was."""
+
+    def where_of(self, name: str) -> str:
+        return self.value_where.get(name, self.where)
 
 
 @dataclass(frozen=True)
@@ -131,9 +137,14 @@ def check_structure(structure: SystemStructure, ports: dict[str, dict[str, PortS
             return None
         p = ports.get(comp, {}).get(var)
         if p is None:
-            near = [n for n in ports.get(comp, {}) if n.lower().startswith(var[:3].lower())]
-            hint = f" (did you mean {', '.join(near[:4])}?)" if near else ""
-            problems.append(Problem(where, f"component '{comp}' has no variable '{var}' ({role}){hint}"))
+            wanted = {"parameter": ("parameter",), "constant input": ("input",)}.get(
+                role, ("input",) if role.startswith("target") else ("output",) if role.startswith("source")
+                else ("output", "calculatedParameter"))
+            names = [n for n, q in ports.get(comp, {}).items() if q.causality in wanted]
+            near = difflib.get_close_matches(var, names, n=3, cutoff=0.6)
+            hint = f"; did you mean {' or '.join(repr(n) for n in near)}?" if near else ""
+            problems.append(Problem(where, f"component '{comp}' has no {wanted[0]} '{var}' ({role}){hint} "
+                                           f"Its {wanted[0]}s: {', '.join(names)}"))
         return p
 
     # Order: each component exactly once.
@@ -153,17 +164,18 @@ def check_structure(structure: SystemStructure, ports: dict[str, dict[str, PortS
         if c.every < 1:
             problems.append(Problem(c.where, f"component '{c.name}': every must be a whole number >= 1"))
         for pname, value in c.parameters.items():
-            p = port(c.name, pname, c.where, "parameter")
+            p = port(c.name, pname, c.where_of(pname), "parameter")
             if p is not None:
                 if p.causality not in ("parameter",):
-                    problems.append(Problem(c.where, f"'{c.name}.{pname}' is a {p.causality}, not a parameter"))
+                    problems.append(Problem(c.where_of(pname),
+                                            f"'{c.name}.{pname}' is a {p.causality}, not a parameter"))
                 else:
                     problems.extend(_value_problem(c, pname, p, value))
         for iname, value in c.inputs.items():
-            p = port(c.name, iname, c.where, "constant input")
+            p = port(c.name, iname, c.where_of(iname), "constant input")
             if p is not None:
                 if p.causality != "input":
-                    problems.append(Problem(c.where, f"'{c.name}.{iname}' is a {p.causality}, not an input"))
+                    problems.append(Problem(c.where_of(iname), f"'{c.name}.{iname}' is a {p.causality}, not an input"))
                 else:
                     problems.extend(_value_problem(c, iname, p, value))
 
@@ -228,4 +240,4 @@ def _value_problem(c: ComponentSpec, name: str, p: PortSpec, value: Any) -> list
     expected = {"Real": "a number", "Integer": "a whole number", "Boolean": "true or false",
                 "String": "a string"}[p.type]
     unit = f" in {p.unit}" if p.unit else ""
-    return [Problem(c.where, f"'{c.name}.{name}' expects {expected}{unit}, got {value!r}")]
+    return [Problem(c.where_of(name), f"'{c.name}.{name}' expects {expected}{unit}, got {value!r}")]

@@ -1,0 +1,50 @@
+"""The synthetic pilot over 20 seeded random targets per combination (paper ranges)."""
+from __future__ import annotations
+
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from conftest import SCENARIOS
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+COMBINATIONS = [f"{t}-{m}-lisa-{l}" for t in ("position", "velocity") for m in ("fb", "ff") for l in ("off", "on")]
+SEEDS = range(1, 21)
+
+
+def _trial(args: tuple[str, int, str]) -> tuple[str, int, str, float | None, dict]:
+    name, seed, scenario_dir = args
+    from orchestrator.run import run_trial
+    from orchestrator.scenario import load_scenario
+
+    scenario = load_scenario(Path(scenario_dir) / f"{name}.yaml", seed=seed)
+    s = run_trial(scenario, None, plot=False).summary
+    return name, seed, s["outcome"], s["completion_time"], scenario.experiment["target"]
+
+
+@pytest.fixture(scope="module")
+def random_trials(tmp_path_factory, fmu_cache, built_fmus) -> list:
+    folder = tmp_path_factory.mktemp("random")
+    for name in COMBINATIONS:
+        (folder / f"{name}.yaml").write_text(f"extends: {SCENARIOS / name}.yaml\ntarget: random\n")
+    jobs = [(name, seed, str(folder)) for name in COMBINATIONS for seed in SEEDS]
+    with ProcessPoolExecutor(max_workers=2) as pool:
+        return list(pool.map(_trial, jobs))
+
+
+@pytest.mark.parametrize("name", COMBINATIONS)
+def test_pilot_completes_at_least_19_of_20_random_targets(random_trials, name):
+    mine = [r for r in random_trials if r[0] == name]
+    assert len(mine) == 20
+    done = [r for r in mine if r[2] == "completed"]
+    failures = [(r[1], r[2], r[4]) for r in mine if r[2] != "completed"]
+    assert len(done) >= 19, failures
+    assert all(r[3] <= 30.0 for r in done)
+    targets = [r[4] for r in mine]
+    if name.startswith("position"):
+        assert all(3.0 <= t["distance"] <= 5.0 for t in targets)
+    else:
+        assert all(1.0 <= t["distance"] <= 2.0 and 2.0 <= t["speed"] <= 4.0 for t in targets)
+    assert len({t["distance"] for t in targets}) == 20          # 20 different targets

@@ -1,0 +1,82 @@
+"""The shipped scenarios end to end through real FMUs: completion, determinism, LISA-off forces."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import SCENARIOS
+from orchestrator.run import run_trial
+from orchestrator.scenario import load_scenario
+
+pytestmark = pytest.mark.integration
+
+COMBINATIONS = [f"{t}-{m}-lisa-{l}" for t in ("position", "velocity") for m in ("fb", "ff") for l in ("off", "on")]
+
+
+@pytest.fixture(scope="module")
+def shipped_runs(tmp_path_factory) -> dict[str, dict]:
+    out = tmp_path_factory.mktemp("shipped")
+    return {name: run_trial(load_scenario(SCENARIOS / f"{name}.yaml"), out / name, plot=False).summary
+            for name in COMBINATIONS}
+
+
+@pytest.mark.parametrize("name", COMBINATIONS)
+def test_shipped_scenario_completes_within_30_s(shipped_runs, name):
+    s = shipped_runs[name]
+    assert s["outcome"] == "completed", s
+    assert 3.0 <= s["completion_time"] <= 30.0    # the 3 s hold is part of it
+
+
+def test_lisa_off_force_is_what_the_paper_measured(shipped_runs):
+    """Paper: max normalised LISA force 1-2.3 % of body weight with actuation off."""
+    forces = [shipped_runs[n]["max_normalized_lisa_force"] for n in COMBINATIONS if n.endswith("off")]
+    assert max(forces) <= 0.023
+    assert max(forces) >= 0.010
+
+
+def test_lisa_on_pushes_back(shipped_runs):
+    for n in COMBINATIONS:
+        if n.endswith("on"):
+            assert shipped_runs[n]["max_normalized_lisa_force"] > 0.03
+
+
+def test_same_scenario_and_seed_give_the_same_bytes(tmp_path):
+    path = SCENARIOS / "velocity-ff-lisa-on.yaml"
+    for master in ("gauss-seidel", "jacobi"):
+        a, b = tmp_path / f"{master}-a", tmp_path / f"{master}-b"
+        for out in (a, b):
+            run_trial(load_scenario(path, master=master), out, plot=False)
+        assert (a / "trace.csv").read_bytes() == (b / "trace.csv").read_bytes()
+    other = tmp_path / "seed2"
+    run_trial(load_scenario(path, seed=2), other, plot=False)
+    assert (other / "trace.csv").read_bytes() != (tmp_path / "gauss-seidel-a" / "trace.csv").read_bytes()
+
+
+def test_jacobi_master_completes_the_task():
+    s = run_trial(load_scenario(SCENARIOS / "position-fb-lisa-off.yaml", master="jacobi"), None, plot=False).summary
+    assert s["outcome"] == "completed" and s["master"] == "jacobi"
+
+
+def test_summary_holds_what_the_issue_asks(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run",
+                           str(SCENARIOS / "position-ff-lisa-on.yaml"), "--out", str(out), "--no-plot",
+                           "--set", "robot.x0=0.25", "--seed", "4"], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    s = json.loads((out / "summary.json").read_text())
+    for key in ("outcome", "completion_time", "max_tilt_deg", "max_normalized_lisa_force", "seed", "steps",
+                "loop_seconds", "fmus", "resolved_scenario", "versions", "units"):
+        assert key in s
+    assert s["seed"] == 4
+    assert set(s["fmus"]) == {"task", "pilot", "human", "lisa", "forceplate", "mapping", "robot"}
+    assert all(len(h) == 64 for h in s["fmus"].values())
+    assert s["resolved_scenario"]["components"]["robot"]["parameters"]["x0"] == 0.25
+    assert s["units"]["robot.x"] == "m" and s["units"]["lisa.force_measured"] == "N"
+    rows = (out / "trace.csv").read_text().splitlines()
+    times = [float(r.split(",")[0]) for r in rows[1:]]
+    assert times[1] - times[0] == pytest.approx(0.005)          # 200 Hz
+    assert s["steps"] == round(times[-1] / 1e-3)
