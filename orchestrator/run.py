@@ -110,7 +110,7 @@ def _title(summary: dict[str, Any], scenario: Scenario) -> str:
         parts.append(f"{e['mapping'].upper()} mapping, gain {e.get('gain', float('nan')):g}")
     if "lisa" in e:
         parts.append(f"LISA {e['lisa']}")
-    return " | ".join(parts) + f" | {one_line(summary)}"
+    return " | ".join(parts) + f"\n{one_line(summary)}"
 
 
 def one_line(summary: dict[str, Any]) -> str:
