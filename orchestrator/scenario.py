@@ -226,11 +226,13 @@ def parse_override(text: str) -> tuple[str, Scalar]:
     """'comp.param=value' (value read as a YAML scalar) from the command line."""
     import yaml
 
+    from .yamlfile import load_scalar
+
     if "=" not in text:
         raise ScenarioError([Problem("--set", f"expected comp.param=value, got {text!r}")])
     key, raw = text.split("=", 1)
     try:
-        value = yaml.safe_load(raw)
+        value = load_scalar(raw)
     except yaml.YAMLError:
         value = raw
     if not isinstance(value, (bool, int, float, str)):

@@ -1,6 +1,7 @@
 """YAML loading that remembers where every value was written (file:line), for error messages."""
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,25 @@ class Located:
         return str(self.path)
 
 
+class TeleopLoader(yaml.SafeLoader):
+    """YAML 1.1 as PyYAML reads it, but with YAML 1.2 floats: ``1e-3`` is a number, not a string."""
+
+
+TeleopLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"""^(?:[-+]?(?:[0-9][0-9_]*)\.[0-9_]*(?:[eE][-+]?[0-9]+)?
+                  |[-+]?(?:[0-9][0-9_]*)(?:[eE][-+]?[0-9]+)
+                  |\.[0-9_]+(?:[eE][-+]?[0-9]+)?
+                  |[-+]?\.(?:inf|Inf|INF)
+                  |\.(?:nan|NaN|NAN))$""", re.X),
+    list("-+0123456789."))
+
+
+def load_scalar(text: str) -> Any:
+    """A command-line value read as YAML would read it in a scenario file."""
+    return yaml.load(text, Loader=TeleopLoader)
+
+
 class YamlSyntaxError(ValueError):
     def __init__(self, path: Path, line: int | None, message: str) -> None:
         self.path, self.line = path, line
@@ -37,7 +57,7 @@ class YamlSyntaxError(ValueError):
 def load_located(path: Path) -> Located:
     text = path.read_text(encoding="utf-8")
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = yaml.compose(text, Loader=TeleopLoader)
     except yaml.MarkedYAMLError as e:
         mark = e.problem_mark or e.context_mark
         raise YamlSyntaxError(path, mark.line + 1 if mark else None,
