@@ -182,16 +182,20 @@ class TeleopSlave(Fmi2Slave):
         return self.step(current_time, step_size)
 
     # --- fast value access ----------------------------------------------------------------------
+    def _checked_names(self, key: tuple[int, ...], kind: str) -> tuple[str, ...]:
+        """Names of these value references, refusing any that is not of type ``kind``."""
+        for vr in key:
+            if self._kinds[vr] != kind:
+                raise TypeError(f"{self.modelName}: variable {self._names[vr]!r} (valueReference={vr}) "
+                                f"is {self._kinds[vr]}, not {kind}")
+        return tuple(self._names[vr] for vr in key)
+
     def _getter(self, vrs: Sequence[int], kind: str) -> Any:
         """attrgetter for these value references (a scalar comes back for one name)."""
         key = tuple(vrs)
         getter = self._getters[kind].get(key)
         if getter is None:
-            for vr in key:
-                if self._kinds[vr] != kind:
-                    raise TypeError(f"{self.modelName}: variable {self._names[vr]!r} (valueReference={vr}) "
-                                    f"is {self._kinds[vr]}, not {kind}")
-            getter = self._getters[kind][key] = attrgetter(*(self._names[vr] for vr in key))
+            getter = self._getters[kind][key] = attrgetter(*self._checked_names(key, kind))
         return getter
 
     def _get(self, vrs: Sequence[int], kind: str) -> list[Any]:
@@ -204,11 +208,7 @@ class TeleopSlave(Fmi2Slave):
         key = tuple(vrs)
         names = self._setters[kind].get(key)
         if names is None:
-            for vr in key:
-                if self._kinds[vr] != kind:
-                    raise TypeError(f"{self.modelName}: variable {self._names[vr]!r} (valueReference={vr}) is "
-                                    f"{self._kinds[vr]}, not {kind}")
-            names = self._setters[kind][key] = tuple(self._names[vr] for vr in key)
+            names = self._setters[kind][key] = self._checked_names(key, kind)
         return names
 
     def get_real(self, vrs: list[int]) -> list[float]:

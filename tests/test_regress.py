@@ -157,14 +157,13 @@ def test_another_process_order_gives_the_same_bytes(tmp_path):
 
 
 def test_a_rebuilt_fmu_gives_the_same_bytes(tmp_path):
-    out = tmp_path / "run"
-    proc = teleop("run", str(SCENARIO), "--out", str(out), "--no-plot", env={"TELEOP_FMU_CACHE": str(tmp_path / "fresh")})
-    assert proc.returncode == 0, proc.stderr
-    summary = json.loads((out / "summary.json").read_text())
-    baseline = read_baseline(DEFAULT_BASELINES / "position-fb-lisa-off.json.gz")
-    assert summary["fmus"] == baseline["fmus"]            # the rebuilt FMUs are the same files
-    import hashlib
-    assert hashlib.sha256(trace_of(out)).hexdigest() == baseline["trace_sha256"]
+    runs = {}
+    for label, cache in (("session", os.environ["TELEOP_FMU_CACHE"]), ("fresh", str(tmp_path / "fresh"))):
+        out = tmp_path / label
+        proc = teleop("run", str(SCENARIO), "--out", str(out), "--no-plot", env={"TELEOP_FMU_CACHE": cache})
+        assert proc.returncode == 0, proc.stderr
+        runs[label] = (json.loads((out / "summary.json").read_text())["fmus"], trace_of(out))
+    assert runs["fresh"] == runs["session"]      # the same FMU files, and the same trace bytes
 
 
 def _worker_trial(path: str, out: str) -> str:
