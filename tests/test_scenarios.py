@@ -80,3 +80,20 @@ def test_summary_holds_what_the_issue_asks(tmp_path):
     times = [float(r.split(",")[0]) for r in rows[1:]]
     assert times[1] - times[0] == pytest.approx(0.005)          # 200 Hz
     assert s["steps"] == round(times[-1] / 1e-3)
+
+
+def test_a_human_who_does_not_balance_falls_and_the_run_says_so(tmp_path):
+    path = tmp_path / "wobbly.yaml"
+    path.write_text(f"extends: {SCENARIOS / 'position-fb-lisa-off.yaml'}\npilot: {{balance_gain: -2.0}}\n")
+    s = run_trial(load_scenario(path), None, plot=False).summary
+    assert s["outcome"] == "fell" and s["stopped_by"] == "human.fallen"
+    assert s["completion_time"] is None and s["sim_time"] < 3.0
+
+
+def test_a_run_that_reaches_its_stop_time_times_out(tmp_path):
+    path = tmp_path / "short.yaml"
+    path.write_text(f"extends: {SCENARIOS / 'position-fb-lisa-off.yaml'}\nstop_time: 4.0\n")
+    s = run_trial(load_scenario(path), tmp_path / "out", plot=False).summary
+    assert s["outcome"] == "timeout" and s["steps"] == 4000 and s["sim_time"] == pytest.approx(4.0)
+    rows = (tmp_path / "out" / "trace.csv").read_text().splitlines()
+    assert len(rows) == 1 + 801 and rows[-1].startswith("4.0,")
