@@ -149,13 +149,9 @@ def documentation_html(name: str) -> str:
     rows = []
     for port in slave.ports.values():
         start = "" if port.start is None else html.escape(str(port.start))
-        variability = "fixed" if port.causality in ("parameter", "calculatedParameter") else port.variability
-        initial = ", ".join(f"<code>{html.escape(d)}</code>" for d in port.init_deps)
-        if port.causality == "output" and not initial:
-            initial = "none (a fixed value)"
         rows.append(f"<tr><td><code>{html.escape(port.name)}</code></td><td>{port.causality}</td>"
-                    f"<td>{variability}</td><td>{port.type}</td><td>{html.escape(port.unit or '')}</td>"
-                    f"<td>{start}</td><td>{html.escape(port.description)}</td><td>{initial}</td></tr>")
+                    f"<td>{port.type}</td><td>{html.escape(port.unit or '')}</td><td>{start}</td>"
+                    f"<td>{html.escape(port.description)}</td></tr>")
     module_doc = html.escape((sys.modules[cls.__module__].__doc__ or "").strip())
     class_doc = html.escape(" ".join((cls.__doc__ or "").split()))
     return f"""<!DOCTYPE html>
@@ -167,15 +163,10 @@ def documentation_html(name: str) -> str:
 <p>{module_doc}</p>
 <p>Part of teleop-cosim, a co-simulation of Wang and Ramos, "Dynamic Locomotion Teleoperation of a Wheeled
 Humanoid Robot Reduced Model with a Whole-Body Human-Machine Interface". FMI 2.0 co-simulation, built with
-PythonFMU: a host that is not a Python program must preload libpython and set PYTHONHOME
-(<code>teleop fmu-env</code> prints what to set).
-Outputs change only in <code>fmi2DoStep</code> (no direct feedthrough); the communication step is fixed for
-the whole run (default experiment: step {slave.step_size!r} s).</p>
+PythonFMU: a host that is not a Python program must preload libpython (see <code>teleop fmu-env</code>).
+Outputs change only in <code>fmi2DoStep</code>; the communication step is fixed for the whole run.</p>
 <h2>Variables</h2>
-<p>The initial value of an output or calculated parameter (at the end of initialisation) depends on the
-variables in its last column.</p>
-<table><tr><th>name</th><th>causality</th><th>variability</th><th>type</th><th>unit</th><th>start</th>
-<th>description</th><th>initial value from</th></tr>
+<table><tr><th>name</th><th>causality</th><th>type</th><th>unit</th><th>start</th><th>description</th></tr>
 {chr(10).join(rows)}
 </table>
 </body></html>

@@ -608,10 +608,14 @@ def _bind(r: _Reader, spec: ComponentSpec, ports: dict[str, PortSpec], name: str
     port = ports.get(name)
     if port is None:
         r.problem(element, f"component '{spec.name}' has no variable '{name}'", file)
-    elif port.causality == "parameter":
-        spec.parameters[name] = _typed(port, value)
-    elif port.causality == "input":
-        spec.inputs[name] = _typed(port, value)
+    elif port.causality in ("parameter", "input"):
+        try:
+            typed = _typed(port, value)
+        except ValueError:
+            r.problem(element, f"'{spec.name}.{name}' is a {port.type}; {value!r} is not one", file)
+            return
+        (spec.parameters if port.causality == "parameter" else spec.inputs)[name] = typed
+        spec.value_where[name] = r.where(element, file)     # structure checks name the .ssv line
     else:
         r.problem(element, f"'{spec.name}.{name}' has causality {port.causality}; only parameters and inputs take "
                            "values", file)

@@ -1,4 +1,7 @@
-"""Every FMU passes fmpy's validation and fmu-manipulation-toolbox's checker, and documents itself."""
+"""Every FMU passes fmu-manipulation-toolbox's checker and documents every variable on its page.
+
+(fmpy's validation: tests/test_fmus.py.)
+"""
 from __future__ import annotations
 
 import html
@@ -13,13 +16,6 @@ import pytest
 from fmus import FMU_MODULES
 
 pytestmark = pytest.mark.integration
-
-
-@pytest.mark.parametrize("name", list(FMU_MODULES))
-def test_fmpy_validate(name: str, built_fmus: dict[str, Path]) -> None:
-    from fmpy.validation import validate_fmu
-
-    assert validate_fmu(str(built_fmus[name])) == []
 
 
 @pytest.mark.parametrize("name", list(FMU_MODULES))
@@ -67,16 +63,24 @@ def test_every_fmu_documents_every_variable(name: str, built_fmus: dict[str, Pat
     table = _Table()
     table.feed(page)
     header, *rows = table.rows
-    assert header == ["name", "causality", "variability", "type", "unit", "start", "description",
-                      "initial value from"]
+    assert header == ["name", "causality", "type", "unit", "start", "description"]
     documented = {row[0]: dict(zip(header, row)) for row in rows}
     assert list(documented) == [v.name for v in md.modelVariables]
     for v in md.modelVariables:
         doc = documented[v.name]
         assert v.description and doc["description"] == v.description, v.name
-        assert (doc["causality"], doc["variability"], doc["type"]) == (v.causality, v.variability, v.type), v.name
-        assert doc["unit"] == (v.unit or ""), v.name
-        if v.causality == "output":
-            assert doc["initial value from"], v.name
+        assert (doc["causality"], doc["type"], doc["unit"]) == (v.causality, v.type, v.unit or ""), v.name
+        if v.causality in ("parameter", "input"):
+            assert v.start is not None and _same_start(doc["start"], v.start), v.name
     assert md.description and md.description in html.unescape(" ".join(page.split()))
     assert "teleop fmu-env" in page
+
+
+def _same_start(shown: str, start: str) -> bool:
+    """The page shows Python's text of a start value; the model description XML's."""
+    if shown in ("True", "False"):
+        return (shown == "True") == (start == "true")
+    try:
+        return float(shown) == float(start)
+    except ValueError:
+        return shown == start
