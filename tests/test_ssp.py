@@ -157,17 +157,20 @@ def test_import_reports_every_problem_with_its_line(pfb_ssp: Path, tmp_path: Pat
         bindings = robot.find("ssd:ParameterBindings", namespaces=NSMAP)
         values = etree.SubElement(etree.SubElement(bindings, ssd + "ParameterBinding"), ssd + "ParameterValues")
         ps = etree.SubElement(values, f"{{{NSMAP['ssv']}}}ParameterSet", version="1.0", name=PARAMETER_SET)
-        p = etree.SubElement(etree.SubElement(ps, f"{{{NSMAP['ssv']}}}Parameters"), f"{{{NSMAP['ssv']}}}Parameter",
-                             name="x")
+        params = etree.SubElement(ps, f"{{{NSMAP['ssv']}}}Parameters")
+        p = etree.SubElement(params, f"{{{NSMAP['ssv']}}}Parameter", name="x")
         etree.SubElement(p, f"{{{NSMAP['ssv']}}}Real", value="1.0")
+        p = etree.SubElement(params, f"{{{NSMAP['ssv']}}}Parameter", name="x0")
+        etree.SubElement(p, f"{{{NSMAP['ssv']}}}String", value="far")
         root.find(".//ssd:Component[@name='task']", namespaces=NSMAP).set("source", "resources/Nothing.fmu")
 
     broken = edited(pfb_ssp, tmp_path / "broken.ssp", break_it)
     proc = teleop("check", str(broken))
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     lines = [line.strip() for line in proc.stderr.splitlines()[1:]]
-    assert len(lines) == 3 and all(line.startswith(f"{broken}:{SSD_NAME}:") for line in lines), proc.stderr
-    for text in ("has a transformation", "'robot.x' has causality output", "'resources/Nothing.fmu' is not a file"):
+    assert len(lines) == 4 and all(line.startswith(f"{broken}:{SSD_NAME}:") for line in lines), proc.stderr
+    for text in ("has a transformation", "'robot.x' has causality output", "'resources/Nothing.fmu' is not a file",
+                 "'robot.x0' is a Real; 'far' is not one"):
         assert any(text in line for line in lines), (text, proc.stderr)
 
 
