@@ -11,6 +11,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
+from typing import NoReturn  # noqa: E402
 
 from .component import TeleopError  # noqa: E402
 
@@ -119,5 +120,30 @@ def main(argv: list[str] | None = None) -> int:
         return 0
 
 
+def exit_now(code: int) -> NoReturn:
+    """End a process whose work is done without the FMU libraries' exit-time teardown.
+
+    PythonFMU 0.7.0's binaries run a finalizer when the process unloads them, after Python has
+    shut down, and it reads memory already freed (valgrind shows it): depending on the heap
+    layout glibc then aborts ("corrupted double-linked list", exit status -6) although every
+    result is on disk. Python's own exit handlers still run (temporary folders, logging); only
+    the interpreter's and the libraries' teardown is skipped.
+    """
+    import atexit
+
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):    # closed, or a broken pipe
+            pass
+    atexit._run_exitfuncs()
+    os._exit(code)
+
+
+def entry() -> NoReturn:
+    """The ``teleop`` program."""
+    exit_now(main())
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    entry()

@@ -219,10 +219,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    code = main()
-    # pythonfmu 0.7.0's library finalizer (finalizePythonInterpreter, run when the process unloads the FMU
-    # binaries after Python has shut down) reads freed memory; depending on the heap layout glibc then aborts
-    # ("corrupted double-linked list", exit -6). The result is on disk by now: leave without the finalizers.
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    from orchestrator.cli import exit_now
+
+    exit_now(main())     # the result is on disk: skip pythonfmu's exit-time finalizer (see exit_now)
