@@ -19,15 +19,31 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from .run import one_line, run_trial
     from .scenario import load_scenario
 
+    from .display import DisplayFeed, parse_address
+    from .realtime import INTERRUPTED
+
     scenario = load_scenario(args.scenario, seed=args.seed, overrides=args.set, master=args.master)
+    if args.realtime:
+        scenario.structure.realtime = True
     out = Path(args.out) if args.out else Path("results") / scenario.structure.name
-    trial = run_trial(scenario, out, plot=not args.no_plot)
+    observers = []
+    if args.display is not None or args.display_feed:
+        feed = [parse_address(a) for a in args.display_feed if a != "none"] if args.display_feed else None
+        observers.append(DisplayFeed(feed=feed, window=args.display))
+    trial = run_trial(scenario, out, plot=not args.no_plot, observers=observers)
     s = trial.summary
     print(f"{s['scenario']}: {one_line(s)} -> {out}")
+    if s.get("lateness_p99_ms") is not None:
+        print(f"real time: lateness p50 {s['lateness_p50_ms']:.3f} ms, p99 {s['lateness_p99_ms']:.3f} ms, "
+              f"max {s['lateness_max_ms']:.3f} ms, {s['late_steps']} steps late by more than one step")
     if s["outcome"] == "error":
         print(f"error: {s['error']['message']}", file=sys.stderr)
         print(f"the trace up to t = {trial.run.end_time:.3f} s is in {out / 'trace.csv'}", file=sys.stderr)
         return 1
+    if s["outcome"] == INTERRUPTED:
+        print(f"interrupted; devices left safe; the trace up to t = {trial.run.end_time:.3f} s is in "
+              f"{out / 'trace.csv'}", file=sys.stderr)
+        return 130
     return 0
 
 
@@ -73,6 +89,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     scenario_args(p)
     p.add_argument("--out", help="result folder (default: results/<scenario name>)")
     p.add_argument("--no-plot", action="store_true", help="skip plot.png")
+    p.add_argument("--realtime", action="store_true",
+                   help="pace the loop to the wall clock (always on when a hardware adapter is in the system)")
+    p.add_argument("--display", action="store_true", default=None,
+                   help="show the task display (default: on in real-time runs when a screen is there)")
+    p.add_argument("--no-display", action="store_false", dest="display", help="never open the display window")
+    p.add_argument("--display-feed", action="append", default=[], metavar="HOST:PORT",
+                   help="send the task display's frames here (repeatable; 'none' for nowhere); "
+                        "default in real-time runs: 127.0.0.1:47630, where the emulated person watches")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("check", help="load a scenario and check its system structure without running it")

@@ -52,6 +52,8 @@ class PortSpec:
     unit: str | None = None
     description: str = ""
     start: Any = None
+    optional: bool = False
+    """An input the component can do without: a device senses it itself when nothing drives it."""
 
 
 class Component(ABC):

@@ -9,11 +9,12 @@ from typing import Any, Sequence
 from .master import Master, Observer, Pacer, RunResult
 from .metrics import FORCE_COLUMN, TILT_COLUMN, max_normalized_force, max_tilt_deg
 from .observers import FinalValues, Recorder, StopConditions
+from .realtime import INTERRUPTED, live_setup
 from .registry import make_components
 from .results import package_versions, write_json, write_trace
 from .scenario import Scenario, with_seed_parameters
 
-OUTCOMES = ("completed", "timeout", "fell", "error")
+OUTCOMES = ("completed", "timeout", "fell", "error", INTERRUPTED)
 
 
 @dataclass
@@ -44,6 +45,7 @@ def run_trial(scenario: Scenario, out_dir: Path | None, *, plot: bool = True,
     for name, spec in structure.components.items():
         scenario.resolved["components"][name]["parameters"] = dict(sorted(spec.parameters.items()))
 
+    pacer, observers = live_setup(structure, components, pacer, observers)
     recorder = Recorder(structure.record)
     stops = StopConditions(structure.stop)
     finals = FinalValues([(c, v) for c, v in [("task", "completion_time")] if c in components
@@ -51,6 +53,8 @@ def run_trial(scenario: Scenario, out_dir: Path | None, *, plot: bool = True,
     master = Master(structure, components, [recorder, stops, finals, *observers], pacer)
     recorder.prepare(master)
     result = master.run()
+    if pacer is not None and hasattr(pacer, "summary"):
+        result.extra.update(pacer.summary())
 
     human_height = _shared_or_param(scenario, "human_height", "human", "height", 1.0)
     human_mass = _shared_or_param(scenario, "human_mass", "human", "mass", 70.0)

@@ -207,7 +207,7 @@ def check_structure(structure: SystemStructure, ports: dict[str, dict[str, PortS
 
     for name, c in comps.items():
         for pname, p in ports.get(name, {}).items():
-            if p.causality == "input" and (name, pname) not in driven and pname not in c.inputs:
+            if p.causality == "input" and not p.optional and (name, pname) not in driven and pname not in c.inputs:
                 problems.append(Problem(c.where, f"input '{name}.{pname}' is not connected; connect it or "
                                                  f"give it a constant under components.{name}.inputs"))
 

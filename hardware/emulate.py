@@ -1,0 +1,496 @@
+"""Device emulators: ``teleop emulate lisa`` and ``teleop emulate forceplate``.
+
+Each serves the UDP protocol (hardware/protocol.py) on loopback, as the
+real-time target would: a session opens with OPEN (the host's parameters
+configure the emulated device), runs from the host's first COMMAND on one
+1 kHz tick per millisecond of wall time, and ends with CLOSE or when the host
+has been silent for a second. The physics is the FMUs' own: the emulators
+step instances of the Lisa and Forceplate slave classes, and the LISA
+emulator steps the person (hardware/person.py) on them, so a HIL trial runs
+with no hardware at all.
+
+The device's own watchdog: no COMMAND for ``--watchdog-ms`` (20 ms) puts it
+in its safe state (zero force), latched until the next session; STATUS then
+carries the WATCHDOG flag. Packets that do not decode, or come from another
+host or session, are counted and ignored.
+
+Each emulator prints one JSON object per line on stdout: ``listening``,
+``open``, ``running``, ``safe``, ``closed`` (with the session's counters).
+"""
+from __future__ import annotations
+
+import argparse
+import gc
+import json
+import os
+import select
+import signal
+import socket
+import sys
+import time
+from typing import Any, Callable
+
+from fmus.forceplate_fmu import Forceplate
+from fmus.lisa_fmu import Lisa
+from fmus.models.mapping import FB, FF
+from fmus.models.pilot import STYLES
+from orchestrator.component import TeleopError
+from orchestrator.display import DEFAULT_FEED, parse_address
+from orchestrator.realtime import DEVICE_PRIORITY, raise_priority, set_timer_slack
+
+from . import protocol as P
+from .adapter import FORCE_LIMIT_N
+from .person import EmulatedPerson, configure
+from .udp import LISA_STATUS
+
+BODY_STALE_NS = 50_000_000
+"""A forceplate whose person has sent no contact for 50 ms reads an empty plate."""
+
+
+def emit(event: str, **fields: Any) -> None:
+    print(json.dumps({"event": event, **fields}, default=str), flush=True)
+
+
+class TargetEmulator:
+    """One device's side of the protocol, with its own 1 kHz clock."""
+
+    device: int
+    status_size: int
+
+    def __init__(self, host: str = P.DEFAULT_HOST, port: int | None = None, watchdog_ms: float = 20.0,
+                 period: float = 1e-3, session_timeout_s: float = 1.0, log: Callable[..., None] = emit) -> None:
+        self.name = P.DEVICE_NAMES[self.device]
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        port = P.DEFAULT_PORTS[self.device] if port is None else port
+        try:
+            self.sock.bind((host, port))
+        except OSError as e:
+            raise TeleopError(f"teleop emulate {self.name}: cannot listen on {host}:{port}: {e} "
+                              "(another emulator running? give --port)") from e
+        self.sock.setblocking(False)
+        self.address = self.sock.getsockname()
+        self.period_ns = int(round(period * 1e9))
+        self.period = period
+        self.watchdog_ns = int(watchdog_ms * 1e6)
+        self.session_timeout_ns = int(session_timeout_s * 1e9)
+        self.log = log
+        self.stopping = False
+        self.rejected = P.Rejections()
+        self._reset_session()
+
+    def _reset_session(self) -> None:
+        self.host: Any = None
+        self.session = 0
+        self.state = "idle"          # idle -> armed (OPENED sent) -> running (first COMMAND) -> idle
+        self.command: tuple[float, ...] = ()
+        self.command_flags = 0
+        self.command_seq = -1
+        self.seq = 0
+        self.tick = 0
+        self.t0 = 0
+        self.last_command_ns = 0
+        self.safe = False
+        self.watchdog_tripped = False
+        self.opened_packet = b""
+
+    # --- what a device provides -----------------------------------------------------------------
+    def open_session(self, parameters: dict[str, Any], step: float) -> list[float]:
+        raise NotImplementedError
+
+    def device_step(self) -> tuple[float, ...]:
+        raise NotImplementedError
+
+    def session_stats(self) -> dict[str, Any]:
+        return {}
+
+    def extra_sockets(self) -> list[tuple[socket.socket, Callable[[], None]]]:
+        return []
+
+    # --- the protocol ---------------------------------------------------------------------------
+    def _send(self, kind: int, payload_floats: Any = None, json_value: dict | None = None, flags: int = 0) -> None:
+        self.seq += 1
+        if json_value is not None:
+            data = P.encode_json(kind, self.device, flags, self.session, self.seq, json_value)
+        else:
+            data = P.encode_floats(kind, self.device, flags, self.session, self.seq, payload_floats)
+        try:
+            self.sock.sendto(data, self.host)
+        except OSError:
+            pass
+
+    def _refuse(self, addr: Any, session: int, reason: str) -> None:
+        data = P.encode_json(P.REFUSED, self.device, 0, session, 0, {"reason": reason})
+        try:
+            self.sock.sendto(data, addr)
+        except OSError:
+            pass
+
+    def _drain(self, now: int) -> None:
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(P.MAX_PACKET)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return
+            try:
+                pkt = P.decode(data)
+            except P.ProtocolError as e:
+                self.rejected.count("malformed", e.reason)
+                continue
+            if pkt.device != self.device:
+                self.rejected.count("foreign", "device")
+                continue
+            if pkt.kind == P.OPEN:
+                self._on_open(pkt, addr, now)
+                continue
+            if self.state == "idle" or addr != self.host or pkt.session != self.session:
+                self.rejected.count("foreign", "address" if addr != self.host else "session")
+                continue
+            if pkt.kind == P.COMMAND:
+                self._on_command(pkt, now)
+            elif pkt.kind == P.CLOSE:
+                self._go_safe("host closed the session")
+                self._close("host closed the session")
+
+    def _on_open(self, pkt: P.Packet, addr: Any, now: int) -> None:
+        if self.state != "idle" and (addr, pkt.session) == (self.host, self.session):
+            self.sock.sendto(self.opened_packet, addr)            # our OPENED was lost: say it again
+            return
+        if self.state == "running" and now - self.last_command_ns < self.session_timeout_ns:
+            self.rejected.count("foreign", "busy")
+            self._refuse(addr, pkt.session, f"busy: a session from {self.host[0]}:{self.host[1]} is running")
+            return
+        if self.state != "idle":
+            self._close("replaced by a new session")
+        try:
+            config = pkt.json()
+        except P.ProtocolError:
+            self.rejected.count("malformed", "json")
+            return
+        if config.get("protocol") != P.VERSION:
+            self._refuse(addr, pkt.session, f"protocol {config.get('protocol')!r} not supported (this is {P.VERSION})")
+            return
+        self._reset_session()
+        self.host, self.session = addr, pkt.session
+        try:
+            initial = self.open_session(dict(config.get("parameters", {})), float(config.get("step", self.period)))
+        except (TeleopError, ValueError, TypeError, OSError) as e:
+            self._refuse(addr, pkt.session, str(e))
+            self._reset_session()
+            return
+        self.state = "armed"
+        reply = {"protocol": P.VERSION, "device": self.name, "status": initial,
+                 "implementation": f"teleop emulate {self.name}", **self.session_info()}
+        self.seq += 1
+        self.opened_packet = P.encode_json(P.OPENED, self.device, 0, self.session, self.seq, reply)
+        self.sock.sendto(self.opened_packet, addr)
+        self.log("open", device=self.name, host=f"{addr[0]}:{addr[1]}", session=self.session)
+
+    def session_info(self) -> dict[str, Any]:
+        return {}
+
+    def _on_command(self, pkt: P.Packet, now: int) -> None:
+        if pkt.seq <= self.command_seq:
+            self.rejected.count("stale", "seq")
+            return
+        try:
+            values = pkt.floats()
+        except P.ProtocolError as e:
+            self.rejected.count("malformed", e.reason)
+            return
+        self.command_seq = pkt.seq
+        self.command, self.command_flags = values, pkt.flags
+        self.last_command_ns = now
+        if pkt.flags & P.SAFE:
+            self._go_safe("the host commanded the safe state")
+        if self.state == "armed":
+            self.state, self.t0, self.tick = "running", now, 0
+            self.log("running", device=self.name, session=self.session)
+
+    def _go_safe(self, reason: str) -> None:
+        if not self.safe:
+            self.safe = True
+            self.log("safe", device=self.name, reason=reason, tick=self.tick)
+
+    def _close(self, reason: str) -> None:
+        self.log("closed", device=self.name, reason=reason, ticks=self.tick, safe=self.safe,
+                 watchdog_tripped=self.watchdog_tripped, rejected=self.rejected.as_dict(), **self.session_stats())
+        self._reset_session()
+        gc.collect()
+
+    def _step(self) -> None:
+        values = self.device_step()
+        flags = (P.SAFE if self.safe else 0) | (P.WATCHDOG if self.watchdog_tripped else 0)
+        self._send(P.STATUS, values, flags=flags)
+        self.tick += 1
+
+    # --- the loop --------------------------------------------------------------------------------
+    def serve(self) -> None:
+        set_timer_slack(1)
+        scheduler = raise_priority(DEVICE_PRIORITY)
+        gc.disable()
+        sockets = [self.sock] + [s for s, _ in self.extra_sockets()]
+        extra = self.extra_sockets()
+        self.log("listening", device=self.name, address=f"{self.address[0]}:{self.address[1]}",
+                 watchdog_ms=self.watchdog_ns / 1e6, pid=os.getpid(), scheduler=scheduler)
+        try:
+            while not self.stopping:
+                now = time.perf_counter_ns()
+                if self.state == "running":
+                    wait = self.t0 + self.tick * self.period_ns - now
+                    if wait > 0:
+                        time.sleep(wait * 1e-9)
+                else:
+                    select.select(sockets, [], [], 0.1)
+                for _, handler in extra:
+                    handler()
+                now = time.perf_counter_ns()
+                self._drain(now)
+                if self.state != "running":
+                    continue
+                while self.state == "running" and self.t0 + self.tick * self.period_ns <= now:
+                    self._step()
+                silent = now - self.last_command_ns
+                if silent > self.watchdog_ns and not self.watchdog_tripped:
+                    self.watchdog_tripped = True
+                    self._go_safe(f"watchdog: no command for {silent / 1e6:.1f} ms")
+                if silent > self.session_timeout_ns:
+                    self._close("the host went silent")
+        finally:
+            if self.state != "idle":
+                self._go_safe("emulator stopped")
+                self._step()
+                self._close("emulator stopped")
+
+
+class LisaEmulator(TargetEmulator):
+    """LISA and, standing on it, the person; the person's feet go to the forceplate emulator."""
+
+    device = P.LISA
+    status_size = 1 + len(LISA_STATUS)
+
+    def __init__(self, *, person: dict[str, Any] | None = None, feed: tuple[str, int] = DEFAULT_FEED,
+                 plate: tuple[str, int] = (P.DEFAULT_HOST, P.DEFAULT_BODY_PORT), **kw: Any) -> None:
+        super().__init__(**kw)
+        self.person_options = dict(person or {})
+        self.eyes = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.eyes.bind(feed)
+        except OSError as e:
+            raise TeleopError(f"teleop emulate lisa: cannot watch the display feed on {feed[0]}:{feed[1]}: {e} "
+                              "(give --feed)") from e
+        self.eyes.setblocking(False)
+        self.plate = plate
+        self.feet = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.feet.setblocking(False)
+        self.person: EmulatedPerson | None = None
+        self.body_seq = 0
+
+    def extra_sockets(self) -> list[tuple[socket.socket, Callable[[], None]]]:
+        return [(self.eyes, self._watch)]
+
+    def _watch(self) -> None:
+        if self.person is not None:
+            self.person.watch()
+        else:                               # no session: let old frames go
+            try:
+                while self.eyes.recv(256):
+                    pass
+            except OSError:
+                pass
+
+    def open_session(self, parameters: dict[str, Any], step: float) -> list[float]:
+        self.lisa = Lisa(instance_name="lisa-emulator")
+        configure(self.lisa, {k: v for k, v in parameters.items() if k in self.lisa.ports}, "lisa session")
+        self.lisa.build_model(step)
+        self.lisa.publish()
+        self.dt = step
+        self.person = EmulatedPerson(step, eyes=self.eyes, **self.person_options)
+        self.max_cmd_received = self.max_cmd_applied = 0.0
+        return [0.0, *(float(getattr(self.lisa, n)) for n in LISA_STATUS)]
+
+    def session_info(self) -> dict[str, Any]:
+        return {"person": {k: v for k, v in self.person_options.items() if k != "eyes"}}
+
+    def device_step(self) -> tuple[float, ...]:
+        cmd, flags, lisa = self.command, self.command_flags, self.lisa
+        wanted = cmd[0] if cmd else 0.0
+        wanted = wanted if wanted == wanted else 0.0
+        if abs(wanted) > self.max_cmd_received:
+            self.max_cmd_received = abs(wanted)
+        force = 0.0 if self.safe else max(-FORCE_LIMIT_N, min(FORCE_LIMIT_N, wanted))
+        if abs(force) > self.max_cmd_applied:
+            self.max_cmd_applied = abs(force)
+        if flags & P.BODY_FROM_HOST and len(cmd) >= 2:
+            contact = cmd[1]
+        else:
+            person = self.person
+            person.step(lisa.force)
+            body = person.body
+            contact = body.back_x
+            self.body_seq += 1
+            try:
+                self.feet.sendto(P.encode_floats(P.BODY, P.PERSON, 0, 0, self.body_seq,
+                                                 (float(self.tick), body.cop, 0.0, body.grf_x, body.grf_z)),
+                                 self.plate)
+            except OSError:
+                pass
+        lisa.force_cmd, lisa.contact_x = force, contact
+        lisa.step(0.0, self.dt)
+        return (float(self.tick), lisa.force, lisa.force_measured, lisa.position, lisa.actuator_force,
+                lisa.current_cmd)
+
+    def session_stats(self) -> dict[str, Any]:
+        stats: dict[str, Any] = {"max_force_cmd_received": getattr(self, "max_cmd_received", 0.0),
+                                 "max_force_cmd_applied": getattr(self, "max_cmd_applied", 0.0),
+                                 "final_force_cmd": self.lisa.force_cmd if hasattr(self, "lisa") else 0.0}
+        if self.person is not None:
+            stats.update(display_frames_seen=self.person.frames_seen, bad_display_frames=self.person.bad_frames,
+                         fallen=bool(self.person.body.fallen))
+        return stats
+
+
+class ForceplateEmulator(TargetEmulator):
+    """The six load cells; the load is the shared person's feet (BODY packets from the LISA emulator)."""
+
+    device = P.FORCEPLATE
+    status_size = 7
+
+    def __init__(self, *, body: tuple[str, int] = (P.DEFAULT_HOST, P.DEFAULT_BODY_PORT), **kw: Any) -> None:
+        super().__init__(**kw)
+        self.feet = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.feet.bind(body)
+        except OSError as e:
+            raise TeleopError(f"teleop emulate forceplate: cannot listen for the person on {body[0]}:{body[1]}: "
+                              f"{e} (give --body)") from e
+        self.feet.setblocking(False)
+        self.body_state: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+        self.body_ns = 0
+        self.body_seq = -1
+        self.body_rejected = P.Rejections()
+
+    def extra_sockets(self) -> list[tuple[socket.socket, Callable[[], None]]]:
+        return [(self.feet, self._feel)]
+
+    def _feel(self) -> None:
+        while True:
+            try:
+                data, addr = self.feet.recvfrom(P.MAX_PACKET)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                return
+            try:
+                pkt = P.decode(data)
+                values = pkt.floats()
+            except P.ProtocolError as e:
+                self.body_rejected.count("malformed", e.reason)
+                continue
+            if pkt.kind != P.BODY or pkt.device != P.PERSON or len(values) != 5 or not addr[0].startswith("127."):
+                self.body_rejected.count("foreign", "not a body packet from this machine")
+                continue
+            if pkt.seq <= self.body_seq and pkt.seq > 1:
+                self.body_rejected.count("stale", "seq")
+                continue
+            self.body_seq = pkt.seq
+            self.body_state = values[1:]
+            self.body_ns = time.perf_counter_ns()
+
+    def open_session(self, parameters: dict[str, Any], step: float) -> list[float]:
+        self.plate = Forceplate(instance_name="forceplate-emulator")
+        configure(self.plate, {k: v for k, v in parameters.items() if k in self.plate.ports}, "forceplate session")
+        self.plate.build_model(step)
+        self.plate.publish()
+        self.dt = step
+        self.body_seq = -1
+        return [0.0, *self.plate.model.cells]
+
+    def device_step(self) -> tuple[float, ...]:
+        plate, cmd = self.plate, self.command
+        if self.command_flags & P.BODY_FROM_HOST and len(cmd) >= 4:
+            plate.cop_x, plate.cop_y, plate.grf_x, plate.grf_z = cmd[:4]
+        elif time.perf_counter_ns() - self.body_ns < BODY_STALE_NS:
+            plate.cop_x, plate.cop_y, plate.grf_x, plate.grf_z = self.body_state
+        else:                                   # nobody on the plate
+            plate.cop_x = plate.cop_y = plate.grf_x = plate.grf_z = 0.0
+        plate.step(0.0, self.dt)
+        return (float(self.tick), *plate.model.cells)
+
+    def session_stats(self) -> dict[str, Any]:
+        return {"body_rejected": self.body_rejected.as_dict()}
+
+
+# --- the command ---------------------------------------------------------------------------------
+def _person_options(args: argparse.Namespace) -> dict[str, Any]:
+    from orchestrator.scenario import parse_override
+
+    mapping = FB if args.mapping == "fb" else FF
+    options: dict[str, Any] = {"seed": args.seed, "style": args.style, "mapping": mapping, "gain": args.gain}
+    pilot: dict[str, Any] = {}
+    human: dict[str, Any] = {}
+    for text in args.person_set:
+        key, value = parse_override(text)
+        part, _, name = key.partition(".")
+        if part not in ("pilot", "human") or not name:
+            raise TeleopError(f"--person-set {text!r}: expected pilot.NAME=VALUE or human.NAME=VALUE")
+        (pilot if part == "pilot" else human)[name] = value
+    options.update(pilot=pilot, human=human)
+    return options
+
+
+def _run(emulator: TargetEmulator) -> int:
+    def stop(signum: int, frame: Any) -> None:
+        emulator.stopping = True
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    emulator.serve()
+    return 0
+
+
+def _cmd_emulate(args: argparse.Namespace) -> int:
+    common = dict(host=args.host, port=args.port, watchdog_ms=args.watchdog_ms)
+    if args.device == "lisa":
+        emulator: TargetEmulator = LisaEmulator(person=_person_options(args), feed=parse_address(args.feed),
+                                                plate=parse_address(args.plate), **common)
+    else:
+        emulator = ForceplateEmulator(body=parse_address(args.body), **common)
+    return _run(emulator)
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("emulate", help="emulate a device (LISA, forceplate) on loopback for HIL runs without hardware")
+    dev = p.add_subparsers(dest="device", required=True, metavar="DEVICE")
+    for name, port in (("lisa", P.DEFAULT_PORTS[P.LISA]), ("forceplate", P.DEFAULT_PORTS[P.FORCEPLATE])):
+        d = dev.add_parser(name, help=f"serve the {name} target protocol on UDP, in real time")
+        d.add_argument("--host", default=P.DEFAULT_HOST, help="address to listen on (default: loopback)")
+        d.add_argument("--port", type=int, default=port, help=f"UDP port (default {port})")
+        d.add_argument("--watchdog-ms", type=float, default=20.0,
+                       help="safe state after this long without a command, ms (default 20)")
+        d.set_defaults(func=_cmd_emulate)
+    lisa = dev.choices["lisa"]
+    lisa.add_argument("--feed", default=f"{DEFAULT_FEED[0]}:{DEFAULT_FEED[1]}",
+                      help="the task display feed the person watches (default %(default)s)")
+    lisa.add_argument("--plate", default=f"{P.DEFAULT_HOST}:{P.DEFAULT_BODY_PORT}",
+                      help="where the forceplate emulator feels the person's feet (default %(default)s)")
+    lisa.add_argument("--seed", type=int, default=1, help="the person's seed (a scenario's seed; default 1)")
+    lisa.add_argument("--style", choices=sorted(STYLES), default="lglt", help="the person's style (default lglt)")
+    lisa.add_argument("--mapping", choices=["fb", "ff"], default="fb", help="the mapping the person drives")
+    lisa.add_argument("--gain", type=float, help="the gain the person expects (default: the style's)")
+    lisa.add_argument("--person-set", action="append", default=[], metavar="pilot.NAME=VALUE",
+                      help="any Pilot or HumanLIP parameter of the person (repeatable)")
+    dev.choices["forceplate"].add_argument("--body", default=f"{P.DEFAULT_HOST}:{P.DEFAULT_BODY_PORT}",
+                                           help="where to feel the person's feet (default %(default)s)")
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(prog="python -m hardware.emulate")
+    register(parser.add_subparsers(dest="command", required=True))
+    ns = parser.parse_args()
+    try:
+        raise SystemExit(ns.func(ns))
+    except TeleopError as e:
+        print(f"teleop emulate: {e}", file=sys.stderr)
+        raise SystemExit(2)

@@ -1,0 +1,310 @@
+"""Adapters to a real-time target over UDP (``lisa-udp``, ``forceplate-udp``); protocol in hardware/protocol.py.
+
+The host never waits on the device inside a step: each ``advance`` drains
+the socket (keeping the newest STATUS), checks the watchdogs, sends one
+COMMAND and publishes the newest measurements. The device runs its own
+1 kHz loop (the cRIO of the paper, or ``teleop emulate``).
+
+Watchdogs on the host, each putting the device in its safe state and ending
+the run with an error that names the component, the call and the time:
+
+* silence: no valid STATUS for ``silence_ms`` (default 10 ms);
+* deadlines: the master came back to this component ``deadline_ms`` (default
+  20 ms) after its previous step (the master missed its deadlines).
+
+The device keeps its own watchdog (no COMMAND for a while: safe state), so a
+host that dies outright leaves the device safe too.
+"""
+from __future__ import annotations
+
+import os
+import socket
+import time
+from typing import Any, ClassVar
+
+from fmus.forceplate_fmu import Forceplate
+from fmus.lisa_fmu import Lisa
+from orchestrator.component import ComponentError
+
+from . import protocol as P
+from .adapter import FORCEPLATE_PHYSICAL, LISA_PHYSICAL, DeviceAdapter, ForceLimiter, ForceplateReadout
+
+LISA_STATUS = ("force", "force_measured", "position", "actuator_force", "current_cmd")
+
+
+class UdpDeviceAdapter(DeviceAdapter):
+    """One device behind the UDP protocol. Options: host, port, local_host, local_port, silence_ms,
+    deadline_ms, open_timeout_s."""
+
+    device: ClassVar[int]
+    command_inputs: ClassVar[tuple[str, ...]] = ()
+    status_size: ClassVar[int]
+
+    def __init__(self, name: str, host: str = P.DEFAULT_HOST, port: int | None = None,
+                 local_host: str | None = None, local_port: int = 0, silence_ms: float = 10.0,
+                 deadline_ms: float = 20.0, open_timeout_s: float = 3.0) -> None:
+        super().__init__(name)
+        self.host, self.port = host, int(port if port is not None else P.DEFAULT_PORTS[self.device])
+        self.local_host, self.local_port = local_host, int(local_port)
+        self.silence_ns, self.deadline_ns = int(silence_ms * 1e6), int(deadline_ms * 1e6)
+        self.open_timeout_s = float(open_timeout_s)
+        self.rejected = P.Rejections()
+        self.sock: socket.socket | None = None
+        self.session = int.from_bytes(os.urandom(4), "little") or 1
+        self.seq = 0
+        self.status_seq = -1
+        self.statuses = 0
+        self.device_flags = 0
+        self.device_info: dict[str, Any] = {}
+        self._last_status_ns = 0
+        self._last_step_ns = 0
+        self._latest: tuple[float, ...] | None = None
+        self._fresh = False
+
+    @property
+    def address(self) -> str:
+        return f"{self.host}:{self.port}"
+
+    def device_facts(self) -> dict[str, Any]:
+        return {"device": P.DEVICE_NAMES[self.device], "address": self.address, "protocol": P.VERSION,
+                "target": self.device_info.get("implementation"), "status_packets": self.statuses,
+                "rejected": self.rejected.as_dict(), "device_safe_flag": bool(self.device_flags & P.SAFE)}
+
+    # --- opening ------------------------------------------------------------------------------------
+    def open_device(self) -> None:
+        try:
+            peer_ip = socket.gethostbyname(self.host)
+        except OSError as e:
+            raise ComponentError(self.name, "open", None, f"cannot resolve the target host {self.host!r}: {e}")
+        self.peer = (peer_ip, self.port)
+        local = self.local_host or ("127.0.0.1" if peer_ip.startswith("127.") else "0.0.0.0")
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind((local, self.local_port))
+        except OSError as e:
+            raise ComponentError(self.name, "open", None, f"cannot bind {local}:{self.local_port}: {e}")
+        self.sock.setblocking(False)
+        config = {"protocol": P.VERSION, "device": P.DEVICE_NAMES[self.device], "step": self.step_size,
+                  "parameters": {k: v for k, v in self.parameters.items()}}
+        opened = self._handshake(config)
+        self.device_info = opened
+        initial = opened.get("status")
+        if not isinstance(initial, list) or len(initial) != self.status_size:
+            raise ComponentError(self.name, "open", None, f"the target at {self.address} answered OPEN "
+                                                          f"without a valid initial status: {opened!r}")
+        self._take_status(tuple(float(v) for v in initial))
+
+    def _handshake(self, config: dict[str, Any]) -> dict[str, Any]:
+        packet = P.encode_json(P.OPEN, self.device, 0, self.session, self._next_seq(), config)
+        deadline = time.monotonic() + self.open_timeout_s
+        next_send = 0.0
+        while True:
+            now = time.monotonic()
+            if now >= deadline:
+                raise ComponentError(self.name, "open", None,
+                                     f"no answer from the {P.DEVICE_NAMES[self.device]} target at {self.address} "
+                                     f"within {self.open_timeout_s:g} s: start it (e.g. 'teleop emulate "
+                                     f"{P.DEVICE_NAMES[self.device]}') or give the right host and port in "
+                                     f"components.{self.name}.options")
+            if now >= next_send:
+                self.sock.sendto(packet, self.peer)
+                next_send = now + 0.1
+            try:
+                self.sock.settimeout(max(0.0, min(next_send, deadline) - now))
+                data, addr = self.sock.recvfrom(P.MAX_PACKET)
+            except (socket.timeout, BlockingIOError):
+                continue
+            finally:
+                self.sock.setblocking(False)
+            pkt = self._accept(data, addr)
+            if pkt is None:
+                continue
+            if pkt.kind == P.REFUSED:
+                raise ComponentError(self.name, "open", None, f"the target at {self.address} refused the "
+                                                              f"session: {pkt.json().get('reason')}")
+            if pkt.kind == P.OPENED:
+                return pkt.json()
+
+    def _next_seq(self) -> int:
+        self.seq += 1
+        return self.seq
+
+    def _accept(self, data: bytes, addr: Any) -> P.Packet | None:
+        """A packet from our peer and session, or None (counted)."""
+        try:
+            pkt = P.decode(data)
+        except P.ProtocolError as e:
+            self.rejected.count("malformed", e.reason)
+            return None
+        if addr != self.peer:
+            self.rejected.count("foreign", "address")
+            return None
+        if pkt.session != self.session or pkt.device != self.device:
+            self.rejected.count("foreign", "session" if pkt.session != self.session else "device")
+            return None
+        return pkt
+
+    # --- the 1 kHz step -------------------------------------------------------------------------
+    def bind(self, inputs: list[str], outputs: list[str]) -> None:
+        super().bind(inputs, outputs)
+        body = [n for n in self.physical_inputs if n in inputs]
+        self.body_from_host = bool(body)
+        if body and len(body) != len(self.physical_inputs):
+            missing = [n for n in self.physical_inputs if n not in inputs]
+            raise ComponentError(self.name, "bind", None, f"connect all of {', '.join(self.physical_inputs)} "
+                                                          f"(the simulated body) or none; missing: "
+                                                          f"{', '.join(missing)}")
+        self.command_names = list(self.command_inputs) + (list(self.physical_inputs) if body else [])
+        self.flags = P.BODY_FROM_HOST if body else 0
+
+    def _take_status(self, values: tuple[float, ...]) -> None:
+        self._latest = values
+        self.publish(self.status_outputs(values))
+
+    def _drain(self, now: int) -> None:
+        recv = self.sock.recvfrom
+        while True:
+            try:
+                data, addr = recv(P.MAX_PACKET)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:   # e.g. ICMP errors reported on the socket: not a packet
+                return
+            pkt = self._accept(data, addr)
+            if pkt is None:
+                continue
+            if pkt.kind == P.STATUS:
+                if pkt.seq <= self.status_seq:
+                    self.rejected.count("stale", "seq")
+                    continue
+                try:
+                    values = pkt.floats()
+                except P.ProtocolError as e:
+                    self.rejected.count("malformed", e.reason)
+                    continue
+                if len(values) != self.status_size:
+                    self.rejected.count("malformed", "status size")
+                    continue
+                self.status_seq = pkt.seq
+                self.statuses += 1
+                self.device_flags = pkt.flags
+                self._last_status_ns = now
+                self._latest = values
+                self._fresh = True
+            elif pkt.kind in (P.CLOSE, P.REFUSED):
+                reason = pkt.json().get("reason", "no reason given")
+                raise self.fail("advance", self.time, f"the target at {self.address} ended the session: {reason}")
+
+    def advance(self, time_: float, step_size: float) -> None:
+        now = time.perf_counter_ns()
+        self.time = time_
+        if self._last_step_ns == 0:
+            self._last_status_ns = now      # the device streams from our first command on
+        elif now - self._last_step_ns > self.deadline_ns:
+            raise self.fail("advance", time_, f"the master missed its deadlines: {(now - self._last_step_ns) / 1e6:.1f}"
+                                              f" ms since the previous step (limit {self.deadline_ns / 1e6:g} ms); "
+                                              "device put in its safe state")
+        self._last_step_ns = now
+        self._drain(now)
+        if now - self._last_status_ns > self.silence_ns:
+            raise self.fail("advance", time_, f"the {P.DEVICE_NAMES[self.device]} target at {self.address} has "
+                                              f"been silent for {(now - self._last_status_ns) / 1e6:.1f} ms "
+                                              f"(limit {self.silence_ns / 1e6:g} ms); device commanded safe. "
+                                              "Is it (or its emulator) still running?")
+        if self.device_flags & P.WATCHDOG:
+            raise self.fail("advance", time_, f"the {P.DEVICE_NAMES[self.device]} target's own watchdog tripped "
+                                              "(it had no command in time); it is in its safe state")
+        self.sock.sendto(P.encode_floats(P.COMMAND, self.device, self.flags, self.session, self._next_seq(),
+                                         self.command_values()), self.peer)
+        if self._fresh:
+            self._fresh = False
+            self.publish(self.status_outputs(self._latest))
+
+    def command_values(self) -> list[float]:
+        return [self.input_value(n) for n in self.command_names]
+
+    def status_outputs(self, values: tuple[float, ...]) -> dict[str, float]:
+        raise NotImplementedError
+
+    # --- safe state and closing -----------------------------------------------------------------
+    def safe_values(self) -> list[float]:
+        return [0.0] * len(getattr(self, "command_names", self.command_inputs))
+
+    def command_safe(self) -> None:
+        if self.sock is None:
+            return
+        try:
+            for _ in range(3):   # datagrams can be lost; the device's watchdog is the last line
+                self.sock.sendto(P.encode_floats(P.COMMAND, self.device, P.SAFE | getattr(self, "flags", 0),
+                                                 self.session, self._next_seq(), self.safe_values()), self.peer)
+            self.safe_commanded = True
+        except OSError:
+            pass
+
+    def close_device(self) -> None:
+        if self.sock is None:
+            return
+        try:
+            self.sock.sendto(P.encode_json(P.CLOSE, self.device, P.SAFE, self.session, self._next_seq(),
+                                           {"reason": "host closed the session"}), self.peer)
+        except OSError:
+            pass
+        self.sock.close()
+        self.sock = None
+
+
+class LisaUdp(UdpDeviceAdapter):
+    """LISA on a real-time target over UDP: sends the force command (clamped to +-100 N and
+    rate-limited here, whatever the scenario says), receives force, load cell, encoder position, current."""
+
+    slave = Lisa
+    physical_inputs = LISA_PHYSICAL
+    adapter_name = "lisa-udp"
+    device = P.LISA
+    command_inputs = ("force_cmd",)
+    status_size = 1 + len(LISA_STATUS)
+
+    def open_device(self) -> None:
+        self.limiter = ForceLimiter(self.step_size, float(self.parameters.get("force_limit", 100.0)))
+        self.max_force_sent = 0.0
+        super().open_device()
+
+    def command_values(self) -> list[float]:
+        values = super().command_values()
+        values[0] = f = self.limiter(values[0])
+        if abs(f) > self.max_force_sent:
+            self.max_force_sent = abs(f)
+        return values
+
+    def safe_values(self) -> list[float]:
+        if hasattr(self, "limiter"):
+            self.limiter.last = 0.0
+        return super().safe_values()
+
+    def status_outputs(self, values: tuple[float, ...]) -> dict[str, float]:
+        return dict(zip(LISA_STATUS, values[1:]))
+
+    def device_facts(self) -> dict[str, Any]:
+        return {**super().device_facts(), "max_force_cmd_sent": getattr(self, "max_force_sent", 0.0)}
+
+
+class ForceplateUdp(UdpDeviceAdapter):
+    """The forceplate's six load cells from a real-time target over UDP; wrench and CoP computed here
+    with the J^-T of the 'calibration' parameter, exactly as the Forceplate FMU does."""
+
+    slave = Forceplate
+    physical_inputs = FORCEPLATE_PHYSICAL
+    adapter_name = "forceplate-udp"
+    device = P.FORCEPLATE
+    status_size = 7
+
+    def open_device(self) -> None:
+        try:
+            self.readout = ForceplateReadout(str(self.parameters.get("calibration") or ""),
+                                             float(self.parameters["fz_min"]))
+        except (OSError, ValueError, KeyError) as e:
+            raise ComponentError(self.name, "open", None, f"calibration file: {e}") from e
+        super().open_device()
+
+    def status_outputs(self, values: tuple[float, ...]) -> dict[str, float]:
+        return self.readout.outputs(values[1:])

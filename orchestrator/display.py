@@ -1,0 +1,349 @@
+"""The task display (the paper's Fig. 6a): the robot's CoM and CoP and the target, seen from above,
+with the countdown and the hold timer.
+
+Two halves, joined by UDP datagrams on loopback:
+
+* ``DisplayFeed``, an observer: at every observation tick (200 Hz) it packs
+  what the display shows into one ``DisplayFrame`` and sends it to each
+  subscriber. Sending a datagram costs a few microseconds; nothing is drawn
+  in the loop's process.
+* The window, its own process (``python -m orchestrator.display``): it drains
+  the datagrams, keeps the newest and redraws at ``--fps`` (60 by default)
+  with matplotlib. With ``--screenshot`` it renders off screen (Agg) and
+  saves the newest frame as a PNG.
+
+The subscribers of a real-time run are the window (when a screen is there,
+or ``--display``) and the feed address, ``127.0.0.1:47630`` by default: the
+person on the HMI sees only this display, and the emulated person of
+``teleop emulate lisa`` watches exactly this feed.
+
+Frame format, version 1, little-endian: magic ``TDSP``, version (u8),
+flags (u8, bit 0: final frame), reserved (u16), sequence (u32), then eight
+float64: time, robot CoM x, robot CoP x, target centre x, target width,
+countdown left, hold time, hold needed (all s or m), then the CRC-32 of all
+that (u32).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import socket
+import struct
+import subprocess
+import sys
+import time
+import zlib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Sequence
+
+from .component import TeleopError
+
+if TYPE_CHECKING:
+    from .master import Master
+
+MAGIC = b"TDSP"
+VERSION = 1
+_BODY = struct.Struct("<4sBBHI8d")
+_CRC = struct.Struct("<I")
+FRAME_SIZE = _BODY.size + _CRC.size
+FINAL = 1
+DEFAULT_FEED = ("127.0.0.1", 47630)
+"""Where the display feed goes by default: the person's eyes (``teleop emulate lisa`` listens here)."""
+
+# What the display reads: (component, variable), in frame order after time.
+SOURCES = [("robot", "x"), ("robot", "cop"), ("task", "target_x"), ("task", "countdown_left"),
+           ("task", "hold_time")]
+
+
+@dataclass(frozen=True)
+class DisplayFrame:
+    time: float
+    robot_x: float
+    robot_cop: float
+    target_x: float
+    target_width: float
+    countdown: float
+    hold_time: float
+    hold_needed: float
+    seq: int = 0
+    final: bool = False
+
+    def encode(self) -> bytes:
+        body = _BODY.pack(MAGIC, VERSION, FINAL if self.final else 0, 0, self.seq & 0xFFFFFFFF, self.time,
+                          self.robot_x, self.robot_cop, self.target_x, self.target_width, self.countdown,
+                          self.hold_time, self.hold_needed)
+        return body + _CRC.pack(zlib.crc32(body))
+
+
+def decode_frame(data: bytes) -> DisplayFrame | None:
+    """The frame in a datagram, or None when it is not a valid version-1 display frame."""
+    if len(data) != FRAME_SIZE or data[:4] != MAGIC:
+        return None
+    if _CRC.unpack_from(data, _BODY.size)[0] != zlib.crc32(data[:_BODY.size]):
+        return None
+    magic, version, flags, _, seq, *values = _BODY.unpack_from(data)
+    if version != VERSION:
+        return None
+    return DisplayFrame(*values, seq=seq, final=bool(flags & FINAL))
+
+
+def parse_address(text: str) -> tuple[str, int]:
+    """'host:port' (or ':port', loopback) into an address; raises TeleopError."""
+    host, sep, port = text.rpartition(":")
+    if not sep or not port.isdigit() or not 0 <= int(port) < 65536:
+        raise TeleopError(f"--display-feed: expected HOST:PORT, got {text!r}")
+    return host or "127.0.0.1", int(port)
+
+
+def screen_available() -> bool:
+    """A window can open: a display server is named and Tk is there."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return False
+    try:
+        import tkinter  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class DisplayFeed:
+    """Observer sending the task display's state to the window process and the feed subscribers.
+
+    ``window``: True opens the window (an error without a screen), False never, None (default) when a
+    screen is available. ``feed``: the addresses that get every frame besides the window.
+    """
+
+    def __init__(self, feed: Sequence[tuple[str, int]] | None = None, window: bool | None = None,
+                 fps: float = 60.0) -> None:
+        self.feed = list(feed) if feed is not None else [DEFAULT_FEED]
+        self.window = window
+        self.fps = fps
+        self.frames_sent = 0
+        self.window_process: subprocess.Popen | None = None
+        self._targets: list[tuple[str, int]] = []
+        self._sock: socket.socket | None = None
+        self._read: Any = None
+
+    def start(self, master: "Master") -> None:
+        from .observers import _reader
+
+        comps = master.components
+        if not all(c in comps and v in comps[c].ports for c, v in SOURCES):
+            self._read = None            # no robot or task: nothing to show
+            return
+        params, ports = master.structure.components["task"].parameters, comps["task"].ports
+        self._width = float(params.get("width", ports["width"].start if "width" in ports else 0.5))
+        self._hold = float(params.get("hold", ports["hold"].start if "hold" in ports else 3.0))
+        self._read = _reader(master, SOURCES)
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self._sock.setblocking(False)
+        self._targets = list(self.feed)
+        want_window = screen_available() if self.window is None else self.window
+        if want_window:
+            self.window_process, address = start_window(fps=self.fps)
+            self._targets.append(address)
+
+    def _send(self, time: float, final: bool) -> None:
+        robot_x, robot_cop, target_x, countdown, hold = self._read()
+        data = DisplayFrame(time, robot_x, robot_cop, target_x, self._width, countdown, hold, self._hold,
+                            self.frames_sent, final).encode()
+        sendto = self._sock.sendto
+        for address in self._targets:
+            try:
+                sendto(data, address)
+            except OSError:          # nobody listening, a full buffer: a frame lost, never a step
+                pass
+        self.frames_sent += 1
+
+    def observe(self, tick: int, time: float) -> str | None:
+        if self._read is not None:
+            self._send(time, False)
+        return None
+
+    def finish(self, outcome: str, tick: int, time: float) -> None:
+        if self._read is not None:
+            try:
+                self._send(time, True)
+            except Exception:  # after a component error the state may be unreadable; the window just stops
+                pass
+        if self._sock is not None:
+            self._sock.close()
+            self._sock = None
+
+
+def start_window(fps: float = 60.0, screenshot: Path | None = None,
+                 timeout: float = 20.0) -> tuple[subprocess.Popen, tuple[str, int]]:
+    """Start the window process; returns it and the address it listens on."""
+    cmd = [sys.executable, "-m", "orchestrator.display", "--listen", "127.0.0.1:0", "--fps", str(fps)]
+    if screenshot is not None:
+        cmd += ["--screenshot", str(screenshot)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
+    line = _readline(proc, timeout)
+    try:
+        info = json.loads(line)
+        return proc, (info["host"], int(info["port"]))
+    except (ValueError, KeyError) as e:
+        proc.kill()
+        raise TeleopError(f"the task display did not start (it said {line!r}); run "
+                          "'python -m orchestrator.display --listen 127.0.0.1:0' to see why") from e
+
+
+def _readline(proc: subprocess.Popen, timeout: float) -> str:
+    import selectors
+
+    sel = selectors.DefaultSelector()
+    sel.register(proc.stdout, selectors.EVENT_READ)
+    if not sel.select(timeout):
+        proc.kill()
+        raise TeleopError(f"the task display did not start within {timeout:g} s")
+    return proc.stdout.readline()
+
+
+# --- drawing -----------------------------------------------------------------------------------
+ROBOT_COLOR = "#0000ff"
+COP_COLOR = "#ff0000"
+TARGET_COLOR = "#00a000"
+VIEW_BEHIND, VIEW_AHEAD, VIEW_SIDE = 1.5, 5.5, 1.2
+"""Top view anchored on the robot, m: from 1.5 m behind it to 5.5 m ahead, 1.2 m to each side."""
+
+
+class TaskView:
+    """The drawing: one matplotlib figure whose artists are moved, never rebuilt, each frame."""
+
+    def __init__(self, figure: Any) -> None:
+        from matplotlib.patches import Circle, Rectangle
+
+        self.figure = figure
+        ax = self.ax = figure.add_axes((0.04, 0.16, 0.92, 0.70))
+        ax.set_aspect("equal")
+        ax.set_ylim(-VIEW_SIDE, VIEW_SIDE)
+        ax.set_xlim(-VIEW_BEHIND, VIEW_AHEAD)
+        ax.set_yticks([])
+        ax.set_xlabel("x (m), seen from above; the robot drives to the right")
+        ax.grid(axis="x", color="#dddddd")
+        self.target = Rectangle((0, -0.25), 0.5, 0.5, facecolor=TARGET_COLOR, edgecolor="none", zorder=2,
+                                antialiased=False)
+        ax.add_patch(self.target)
+        self.robot = Circle((0, 0), 0.09, facecolor=ROBOT_COLOR, edgecolor="none", zorder=4, antialiased=False)
+        ax.add_patch(self.robot)
+        (self.link,) = ax.plot([0, 0], [0, 0], color="#555555", lw=2, zorder=3)
+        self.cop = Rectangle((0, 0), 0.06, 0.06, facecolor=COP_COLOR, edgecolor="none", zorder=5,
+                             antialiased=False)
+        ax.add_patch(self.cop)
+        self.countdown = figure.text(0.5, 0.90, "", ha="center", va="center", fontsize=28, weight="bold")
+        self.hold = figure.text(0.04, 0.05, "", ha="left", va="center", fontsize=14)
+        self.bar_bg = figure.add_axes((0.45, 0.03, 0.51, 0.04))
+        self.bar_bg.set_xlim(0, 1)
+        self.bar_bg.set_ylim(0, 1)
+        self.bar_bg.axis("off")
+        self.bar = Rectangle((0, 0), 0.0, 1.0, facecolor=TARGET_COLOR, edgecolor="black")
+        self.bar_bg.add_patch(Rectangle((0, 0), 1.0, 1.0, facecolor="white", edgecolor="black"))
+        self.bar_bg.add_patch(self.bar)
+
+    def update(self, f: DisplayFrame) -> None:
+        lo = math.floor(f.robot_x - VIEW_BEHIND)
+        self.ax.set_xlim(lo, lo + VIEW_BEHIND + VIEW_AHEAD)
+        half = 0.5 * f.target_width
+        self.target.set_bounds(f.target_x - half, -half, f.target_width, f.target_width)
+        self.robot.center = (f.robot_x, 0.0)
+        self.cop.set_xy((f.robot_cop - 0.03, -0.03))
+        self.link.set_data([f.robot_cop, f.robot_x], [0.0, 0.0])
+        if f.countdown > 0.0:
+            self.countdown.set_text(f"{math.ceil(f.countdown - 1e-9):d}")
+        else:
+            self.countdown.set_text("DONE" if f.final and f.hold_time >= f.hold_needed > 0 else "GO")
+        self.hold.set_text(f"t = {f.time:6.2f} s   hold {f.hold_time:4.2f} / {f.hold_needed:.1f} s")
+        self.bar.set_width(min(f.hold_time / f.hold_needed, 1.0) if f.hold_needed > 0 else 0.0)
+
+
+def _serve(listen: tuple[str, int], fps: float, screenshot: Path | None, linger: float) -> int:
+    import matplotlib
+
+    if screenshot is not None:
+        matplotlib.use("Agg")
+    else:
+        try:
+            matplotlib.use("TkAgg")
+        except ImportError as e:
+            print(json.dumps({"error": f"no window: {e}"}), flush=True)
+            return 2
+    import matplotlib.pyplot as plt
+
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(listen)
+    sock.settimeout(0.5)
+    host, port = sock.getsockname()
+    fig = plt.figure(figsize=(9, 3.6), dpi=100)
+    view = TaskView(fig)
+    if screenshot is None:
+        fig.canvas.manager.set_window_title("teleop: task display")
+        plt.show(block=False)
+    print(json.dumps({"host": host, "port": port}), flush=True)
+    period = 1.0 / fps
+    latest: DisplayFrame | None = None
+    drawn = 0
+    t_first = None
+    bad = 0
+    last_draw = 0.0
+    done_at: float | None = None
+    while True:
+        try:
+            data = sock.recv(256)
+        except socket.timeout:
+            data = None
+        except OSError:
+            break
+        sock.setblocking(False)
+        while data is not None:       # keep only the newest frame
+            frame = decode_frame(data)
+            if frame is None:
+                bad += 1
+            elif latest is None or frame.seq >= latest.seq or frame.final:
+                latest = frame
+            try:
+                data = sock.recv(256)
+            except (BlockingIOError, OSError):
+                data = None
+        sock.settimeout(min(period, 0.5))
+        now = time.perf_counter()
+        if latest is not None and now - last_draw >= period:
+            view.update(latest)
+            if screenshot is None:
+                fig.canvas.draw_idle()
+                fig.canvas.flush_events()
+            else:
+                fig.canvas.draw()     # the same rendering work as on screen, for the draw rate
+            last_draw = now
+            drawn += 1
+            t_first = t_first or now
+            if latest.final and done_at is None:
+                done_at = now
+        if screenshot is None and not plt.fignum_exists(fig.number):
+            break
+        if done_at is not None and (screenshot is not None or now - done_at > linger):
+            break
+    if screenshot is not None and latest is not None:
+        tmp = screenshot.with_name(screenshot.name + ".part.png")
+        fig.savefig(tmp, dpi=100)
+        os.replace(tmp, screenshot)
+    rate = (drawn - 1) / (last_draw - t_first) if drawn > 1 and last_draw > t_first else None
+    print(json.dumps({"frames_drawn": drawn, "draw_rate_hz": rate, "bad_datagrams": bad}), flush=True)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m orchestrator.display", description=__doc__.splitlines()[0])
+    p.add_argument("--listen", default="127.0.0.1:0", help="HOST:PORT to receive frames on (port 0: any)")
+    p.add_argument("--fps", type=float, default=60.0, help="redraw rate, Hz")
+    p.add_argument("--screenshot", type=Path, help="render off screen; save the last frame here (PNG) "
+                                                   "once a final frame came")
+    p.add_argument("--linger", type=float, default=3.0, help="keep the window this long after the final frame, s")
+    args = p.parse_args(argv)
+    return _serve(parse_address(args.listen), args.fps, args.screenshot, args.linger)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
