@@ -174,12 +174,12 @@ class DisplayFeed:
             self._sock = None
 
 
-def start_window(fps: float = 60.0, screenshot: Path | None = None,
+def start_window(fps: float = 60.0, screenshot: Path | None = None, dpi: int = 100,
                  timeout: float = 20.0) -> tuple[subprocess.Popen, tuple[str, int]]:
     """Start the window process; returns it and the address it listens on."""
     cmd = [sys.executable, "-m", "orchestrator.display", "--listen", "127.0.0.1:0", "--fps", str(fps)]
     if screenshot is not None:
-        cmd += ["--screenshot", str(screenshot)]
+        cmd += ["--screenshot", str(screenshot), "--dpi", str(dpi)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
     line = _readline(proc, timeout)
     try:
@@ -217,7 +217,7 @@ class TaskView:
         from matplotlib.patches import Circle, Rectangle
 
         self.figure = figure
-        ax = self.ax = figure.add_axes((0.04, 0.16, 0.92, 0.70))
+        ax = self.ax = figure.add_axes((0.04, 0.26, 0.92, 0.56))
         ax.set_aspect("equal")
         ax.set_ylim(-VIEW_SIDE, VIEW_SIDE)
         ax.set_xlim(-VIEW_BEHIND, VIEW_AHEAD)
@@ -243,9 +243,13 @@ class TaskView:
         self.bar_bg.add_patch(Rectangle((0, 0), 1.0, 1.0, facecolor="white", edgecolor="black"))
         self.bar_bg.add_patch(self.bar)
 
+        self.animated = [self.target, self.link, self.robot, self.cop, self.countdown, self.hold, self.bar]
+        for artist in self.animated:
+            artist.set_animated(True)     # drawn by render(), over a cached background
+        self._lo: float | None = None
+        self._background: Any = None
+
     def update(self, f: DisplayFrame) -> None:
-        lo = math.floor(f.robot_x - VIEW_BEHIND)
-        self.ax.set_xlim(lo, lo + VIEW_BEHIND + VIEW_AHEAD)
         half = 0.5 * f.target_width
         self.target.set_bounds(f.target_x - half, -half, f.target_width, f.target_width)
         self.robot.center = (f.robot_x, 0.0)
@@ -257,9 +261,30 @@ class TaskView:
             self.countdown.set_text("DONE" if f.final and f.hold_time >= f.hold_needed > 0 else "GO")
         self.hold.set_text(f"t = {f.time:6.2f} s   hold {f.hold_time:4.2f} / {f.hold_needed:.1f} s")
         self.bar.set_width(min(f.hold_time / f.hold_needed, 1.0) if f.hold_needed > 0 else 0.0)
+        self.render(math.floor(f.robot_x - VIEW_BEHIND))
+
+    def render(self, lo: float) -> None:
+        """Blit: redraw axes and ticks only when the view pans (whole metres), else just the moving parts."""
+        canvas = self.figure.canvas
+        if lo != self._lo or self._background is None:
+            self._lo = lo
+            self.ax.set_xlim(lo, lo + VIEW_BEHIND + VIEW_AHEAD)
+            canvas.draw()
+            self._background = canvas.copy_from_bbox(self.figure.bbox)
+        else:
+            canvas.restore_region(self._background)
+        for artist in self.animated:
+            self.figure.draw_artist(artist)
+        canvas.blit(self.figure.bbox)
+
+    def pixels(self) -> Any:
+        """What is on the canvas now, RGBA."""
+        import numpy as np
+
+        return np.asarray(self.figure.canvas.buffer_rgba())
 
 
-def _serve(listen: tuple[str, int], fps: float, screenshot: Path | None, linger: float) -> int:
+def _serve(listen: tuple[str, int], fps: float, screenshot: Path | None, linger: float, dpi: int) -> int:
     import matplotlib
 
     if screenshot is not None:
@@ -276,11 +301,12 @@ def _serve(listen: tuple[str, int], fps: float, screenshot: Path | None, linger:
     sock.bind(listen)
     sock.settimeout(0.5)
     host, port = sock.getsockname()
-    fig = plt.figure(figsize=(9, 3.6), dpi=100)
+    fig = plt.figure(figsize=(9, 3.6), dpi=dpi)
     view = TaskView(fig)
     if screenshot is None:
         fig.canvas.manager.set_window_title("teleop: task display")
         plt.show(block=False)
+        fig.canvas.flush_events()
     print(json.dumps({"host": host, "port": port}), flush=True)
     period = 1.0 / fps
     latest: DisplayFrame | None = None
@@ -312,10 +338,7 @@ def _serve(listen: tuple[str, int], fps: float, screenshot: Path | None, linger:
         if latest is not None and now - last_draw >= period:
             view.update(latest)
             if screenshot is None:
-                fig.canvas.draw_idle()
                 fig.canvas.flush_events()
-            else:
-                fig.canvas.draw()     # the same rendering work as on screen, for the draw rate
             last_draw = now
             drawn += 1
             t_first = t_first or now
@@ -326,8 +349,10 @@ def _serve(listen: tuple[str, int], fps: float, screenshot: Path | None, linger:
         if done_at is not None and (screenshot is not None or now - done_at > linger):
             break
     if screenshot is not None and latest is not None:
+        from matplotlib.image import imsave
+
         tmp = screenshot.with_name(screenshot.name + ".part.png")
-        fig.savefig(tmp, dpi=100)
+        imsave(tmp, view.pixels())          # exactly the pixels drawn, not a fresh rendering
         os.replace(tmp, screenshot)
     rate = (drawn - 1) / (last_draw - t_first) if drawn > 1 and last_draw > t_first else None
     print(json.dumps({"frames_drawn": drawn, "draw_rate_hz": rate, "bad_datagrams": bad}), flush=True)
@@ -340,9 +365,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--fps", type=float, default=60.0, help="redraw rate, Hz")
     p.add_argument("--screenshot", type=Path, help="render off screen; save the last frame here (PNG) "
                                                    "once a final frame came")
+    p.add_argument("--dpi", type=int, default=100, help="pixels per inch of the 9 x 3.6 in figure")
     p.add_argument("--linger", type=float, default=3.0, help="keep the window this long after the final frame, s")
     args = p.parse_args(argv)
-    return _serve(parse_address(args.listen), args.fps, args.screenshot, args.linger)
+    return _serve(parse_address(args.listen), args.fps, args.screenshot, args.linger, args.dpi)
 
 
 if __name__ == "__main__":
