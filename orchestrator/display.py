@@ -206,8 +206,8 @@ def _readline(proc: subprocess.Popen, timeout: float) -> str:
 ROBOT_COLOR = "#0000ff"
 COP_COLOR = "#ff0000"
 TARGET_COLOR = "#00a000"
-VIEW_BEHIND, VIEW_AHEAD, VIEW_SIDE = 1.5, 5.5, 1.2
-"""Top view anchored on the robot, m: from 1.5 m behind it to 5.5 m ahead, 1.2 m to each side."""
+VIEW_BEHIND, VIEW_AHEAD, VIEW_SIDE = 1.5, 5.5, 0.9
+"""Top view anchored on the robot, m: from 1.5 m behind it to 5.5 m ahead, 0.9 m to each side."""
 
 
 class TaskView:
