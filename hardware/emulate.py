@@ -211,7 +211,11 @@ class TargetEmulator:
     def _go_safe(self, reason: str) -> None:
         if not self.safe:
             self.safe = True
+            self.enter_safe_state()
             self.log("safe", device=self.name, reason=reason, tick=self.tick)
+
+    def enter_safe_state(self) -> None:
+        """Switch the actuators off at once (not at the next tick)."""
 
     def _close(self, reason: str) -> None:
         self.log("closed", device=self.name, reason=reason, ticks=self.tick, safe=self.safe,
@@ -308,7 +312,12 @@ class LisaEmulator(TargetEmulator):
         self.dt = step
         self.person = EmulatedPerson(step, eyes=self.eyes, **self.person_options)
         self.max_cmd_received = self.max_cmd_applied = 0.0
+        self.fall_logged = False
         return [0.0, *(float(getattr(self.lisa, n)) for n in LISA_STATUS)]
+
+    def enter_safe_state(self) -> None:
+        if hasattr(self, "lisa"):
+            self.lisa.force_cmd = 0.0
 
     def session_info(self) -> dict[str, Any]:
         return {"person": {k: v for k, v in self.person_options.items() if k != "eyes"}}
@@ -324,6 +333,11 @@ class LisaEmulator(TargetEmulator):
             self.max_cmd_applied = abs(force)
         if flags & P.BODY_FROM_HOST and len(cmd) >= 2:
             contact = cmd[1]
+        elif self.person.body.fallen:          # the person has stepped off: LISA hangs free, the plate is empty
+            contact = lisa.contact_x
+            if not self.fall_logged:
+                self.fall_logged = True
+                self.log("fallen", device=self.name, tick=self.tick)
         else:
             person = self.person
             person.step(lisa.force)

@@ -1,0 +1,273 @@
+"""Hardware in the loop against the device emulators: real processes, real UDP sockets on loopback.
+
+Every emulator is a ``teleop emulate`` subprocess and every run a ``teleop run`` subprocess, in real
+time; the fixtures stop what they started.
+"""
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import SCENARIOS
+from hardware import protocol as P
+from orchestrator.results import read_trace
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow]
+
+HIL = SCENARIOS / "hil-position-fb-emulated.yaml"
+TELEOP = [sys.executable, "-m", "orchestrator.cli"]
+
+
+class Emulator:
+    """A ``teleop emulate`` process and the JSON events it prints."""
+
+    def __init__(self, device: str, *args: str) -> None:
+        self.proc = subprocess.Popen([*TELEOP, "emulate", device, *args], stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True)
+        self.events: list[dict] = []
+        self._cond = threading.Condition()
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+        self.wait_for("listening", 20)
+
+    def _read(self) -> None:
+        for line in self.proc.stdout:
+            with self._cond:
+                self.events.append(json.loads(line))
+                self._cond.notify_all()
+
+    def wait_for(self, event: str, timeout: float) -> dict:
+        deadline = time.monotonic() + timeout
+        with self._cond:
+            while True:
+                found = [e for e in self.events if e["event"] == event]
+                if found:
+                    return found[-1]
+                left = deadline - time.monotonic()
+                if left <= 0 or self.proc.poll() is not None and not self._reader.is_alive():
+                    raise AssertionError(f"no '{event}' event; got {self.events}; stderr: "
+                                         f"{self.proc.stderr.read() if self.proc.poll() is not None else ''}")
+                self._cond.wait(min(left, 0.1))
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        self._reader.join(5)
+
+
+def free_udp_ports(n: int) -> list[int]:
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    for s in socks:
+        s.bind(("127.0.0.1", 0))
+    ports = [s.getsockname()[1] for s in socks]
+    for s in socks:
+        s.close()
+    return ports
+
+
+@pytest.fixture
+def lab(tmp_path):
+    """Both emulators on free ports, and a HIL scenario pointing at them (and fixed local ports)."""
+    lisa_port, plate_port, body_port, feed_port, lisa_local, plate_local = free_udp_ports(6)
+    started: list[Emulator] = []
+
+    def start(extra_yaml: str = "", lisa_extra: str = "", components_extra: str = "", base: Path = HIL) -> dict:
+        scenario = tmp_path / "hil.yaml"
+        scenario.write_text(
+            f"extends: {base}\n"
+            "components:\n"
+            f"  lisa: {{adapter: lisa-udp, {lisa_extra}options: {{port: {lisa_port}, local_port: {lisa_local}}}}}\n"
+            f"  forceplate: {{adapter: forceplate-udp, options: {{port: {plate_port}, local_port: {plate_local}}}}}\n"
+            + components_extra + extra_yaml)
+        started.append(Emulator("lisa", "--port", str(lisa_port), "--feed", f"127.0.0.1:{feed_port}",
+                                "--plate", f"127.0.0.1:{body_port}"))
+        started.append(Emulator("forceplate", "--port", str(plate_port), "--body", f"127.0.0.1:{body_port}"))
+        return {"scenario": scenario, "lisa": started[0], "forceplate": started[1], "feed": feed_port,
+                "ports": {"lisa": lisa_port, "forceplate": plate_port},
+                "local": {"lisa": lisa_local, "forceplate": plate_local}}
+
+    yield start
+    for e in started:
+        e.stop()
+
+
+def run_teleop(scenario: Path, out: Path, *extra: str) -> subprocess.Popen:
+    return subprocess.Popen([*TELEOP, "run", str(scenario), "--out", str(out), "--no-plot", *extra],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def column(trace: Path, name: str) -> list[float]:
+    header, rows = read_trace(trace)
+    i = header.index(name)
+    return [r[i] for r in rows]
+
+
+def test_emulated_hil_completes_and_agrees_with_the_fmu_run(tmp_path):
+    """The shipped scenario against the emulators with their default options, then the same scenario and
+    seed with FMUs. Tolerances: see docs/HIL.md (the HIL loop has up to ~7 ms more latency)."""
+    emulators = [Emulator("lisa"), Emulator("forceplate")]
+    try:
+        hil = run_teleop(HIL, tmp_path / "hil")
+        out, err = hil.communicate(timeout=120)
+    finally:
+        for e in emulators:
+            e.stop()
+    assert hil.returncode == 0, err
+    fmu = run_teleop(SCENARIOS / "position-fb-lisa-on.yaml", tmp_path / "fmu")
+    fmu.communicate(timeout=120)
+    s_hil = json.loads((tmp_path / "hil" / "summary.json").read_text())
+    s_fmu = json.loads((tmp_path / "fmu" / "summary.json").read_text())
+    assert s_hil["outcome"] == s_fmu["outcome"] == "completed"
+    assert s_hil["components"]["lisa"]["implementation"] == "adapter:lisa-udp"
+    assert s_hil["components"]["forceplate"]["target"] == "teleop emulate forceplate"
+    assert "pilot" not in s_hil["components"] and "human" not in s_hil["components"]
+    assert abs(s_hil["completion_time"] - s_fmu["completion_time"]) < 0.1
+    for key in ("lateness_p50_ms", "lateness_p99_ms", "lateness_max_ms", "late_steps"):
+        assert key in s_hil
+    # The run was paced: 1 ms of simulation per ms of wall time.
+    assert s_hil["loop_seconds"] >= 0.99 * s_hil["sim_time"]
+    tolerances = {"robot.x": 0.05, "lisa.position": 0.005, "forceplate.cop_x_measured": 0.005,
+                  "mapping.tilt": 0.005}
+    for name, tol in tolerances.items():
+        a, b = column(tmp_path / "hil" / "trace.csv", name), column(tmp_path / "fmu" / "trace.csv", name)
+        n = min(len(a), len(b))
+        worst = max(abs(x - y) for x, y in zip(a[:n], b[:n]))
+        assert worst < tol, f"{name}: HIL and FMU traces differ by {worst} (tolerance {tol})"
+    closed = emulators[0].wait_for("closed", 1)
+    assert closed["safe"] and closed["final_force_cmd"] == 0.0
+    assert closed["display_frames_seen"] > 1000      # the person watched the task display feed
+    assert not closed["fallen"]
+
+
+def _blast(port: int, source: str, n: int, device: int, kind: int) -> None:
+    """n garbage datagrams and n well-formed packets from a foreign address (``source``)."""
+    rng = random.Random(7)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((source, 0))
+        for i in range(n):
+            junk = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 80)))
+            if i % 3 == 0:   # valid-looking header, broken checksum
+                good = P.encode_floats(kind, device, 0, 1, i + 1, [1000.0] * 6)
+                junk = good[:-1] + bytes([good[-1] ^ 0x55])
+            s.sendto(junk, ("127.0.0.1", port))
+            s.sendto(P.encode_floats(kind, device, 0, 12345, i + 1, [1000.0] * 6), ("127.0.0.1", port))
+            time.sleep(0.002)
+
+
+def test_garbage_and_foreign_packets_are_counted_and_ignored_and_1000_N_reaches_the_device_as_100_N(lab, tmp_path):
+    """A scenario commanding a constant 1000 N (the mapping removed) while garbage and foreign packets arrive."""
+    env = lab("stop_time: 4.0\nrecord: [lisa.actuator_force, lisa.force_measured, lisa.current_cmd, robot.x]\n",
+              lisa_extra="inputs: {force_cmd: 1000.0}, ",
+              components_extra="  pilot: null\n  human: null\n  mapping: null\n"
+                               "  robot: {fmu: RobotLIP, inputs: {cop_cmd: 0.0}}\n",
+              base=SCENARIOS / "system.yaml")
+    run = run_teleop(env["scenario"], tmp_path / "run", "--display-feed", f"127.0.0.1:{env['feed']}")
+    env["lisa"].wait_for("running", 30)
+    n = 40
+    blasts = [threading.Thread(target=_blast, args=(env["local"]["lisa"], "127.0.0.2", n, P.LISA, P.STATUS)),
+              threading.Thread(target=_blast, args=(env["local"]["forceplate"], "127.0.0.2", n, P.FORCEPLATE,
+                                                    P.STATUS)),
+              threading.Thread(target=_blast, args=(env["ports"]["lisa"], "127.0.0.3", n, P.LISA, P.COMMAND))]
+    for b in blasts:
+        b.start()
+    for b in blasts:
+        b.join()
+    out, err = run.communicate(timeout=60)
+    assert run.returncode == 0, err
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["outcome"] == "timeout"
+    assert summary["resolved_scenario"]["components"]["lisa"]["inputs"] == {"force_cmd": 1000.0}
+    for name in ("lisa", "forceplate"):
+        rejected = summary["components"][name]["rejected"]
+        assert rejected["malformed"] == n and rejected["foreign"] == n, rejected
+    env["lisa"].stop()
+    closed = env["lisa"].wait_for("closed", 1)
+    assert closed["rejected"]["malformed"] == n and closed["rejected"]["foreign"] == n
+    # 1000 N asked for; the device got 100 N at most (the foreign 1000 N commands were ignored too).
+    assert closed["max_force_cmd_received"] == pytest.approx(100.0)
+    assert summary["components"]["lisa"]["max_force_cmd_sent"] == pytest.approx(100.0)
+    assert max(abs(f) for f in column(tmp_path / "run" / "trace.csv", "lisa.actuator_force")) <= 100.0
+
+
+@pytest.mark.parametrize("victim", ["lisa", "forceplate"])
+def test_an_emulator_killed_mid_trial_stops_the_run_within_20_ms(lab, tmp_path, victim):
+    env = lab()
+    run = run_teleop(env["scenario"], tmp_path / "run", "--display-feed", f"127.0.0.1:{env['feed']}")
+    env["lisa"].wait_for("running", 30)
+    time.sleep(1.5)
+    env[victim].proc.kill()
+    killed_at = time.time()
+    out, err = run.communicate(timeout=30)
+    assert run.returncode == 1
+    assert "silent" in err
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["outcome"] == "error" and summary["error"]["component"] == victim
+    assert summary["wall_end_unix"] - killed_at < 0.020
+    assert summary["components"][victim]["safe_commanded"]
+    times = column(tmp_path / "run" / "trace.csv", "robot.x")
+    assert len(times) > 200 * 1.4                        # the trace up to the failure is on disk
+    survivor = env["forceplate" if victim == "lisa" else "lisa"]
+    survivor.stop()
+    safe = survivor.wait_for("safe", 1)
+    assert safe["reason"] == "the host commanded the safe state"
+    if victim == "forceplate":
+        assert survivor.wait_for("closed", 1)["final_force_cmd"] == 0.0
+
+
+def test_ctrl_c_stops_cleanly_with_devices_safe_and_trace_kept(lab, tmp_path):
+    env = lab()
+    run = run_teleop(env["scenario"], tmp_path / "run", "--display-feed", f"127.0.0.1:{env['feed']}")
+    env["lisa"].wait_for("running", 30)
+    time.sleep(1.0)
+    run.send_signal(signal.SIGINT)
+    out, err = run.communicate(timeout=30)
+    assert run.returncode == 130, err
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["outcome"] == "interrupted"
+    assert len(column(tmp_path / "run" / "trace.csv", "robot.x")) > 150
+    for name in ("lisa", "forceplate"):
+        closed = env[name].wait_for("closed", 5)
+        assert closed["reason"] == "host closed the session" and closed["safe"]
+    assert env["lisa"].wait_for("closed", 1)["final_force_cmd"] == 0.0
+
+
+def test_device_watchdog_goes_safe_when_the_host_dies(lab, tmp_path):
+    env = lab()
+    run = run_teleop(env["scenario"], tmp_path / "run", "--display-feed", f"127.0.0.1:{env['feed']}")
+    env["lisa"].wait_for("running", 30)
+    time.sleep(0.5)
+    run.kill()
+    run.communicate()
+    for name in ("lisa", "forceplate"):
+        safe = env[name].wait_for("safe", 5)
+        assert safe["reason"].startswith("watchdog: no command for")
+        assert env[name].wait_for("closed", 5)["reason"] == "the host went silent"
+    assert env["lisa"].wait_for("closed", 1)["final_force_cmd"] == 0.0
+
+
+def test_no_target_running_is_a_clear_error(tmp_path):
+    lisa_port, plate_port = free_udp_ports(2)
+    scenario = tmp_path / "hil.yaml"
+    scenario.write_text(f"extends: {HIL}\ncomponents:\n"
+                        f"  lisa: {{adapter: lisa-udp, options: {{port: {lisa_port}, open_timeout_s: 0.3}}}}\n"
+                        f"  forceplate: {{adapter: forceplate-udp, options: {{port: {plate_port}}}}}\n")
+    proc = run_teleop(scenario, tmp_path / "run")
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1
+    assert f"no answer from the lisa target at 127.0.0.1:{lisa_port}" in err
+    assert "teleop emulate lisa" in err
