@@ -4,7 +4,9 @@ Each serves the UDP protocol (hardware/protocol.py) on loopback, as the
 real-time target would: a session opens with OPEN (the host's parameters
 configure the emulated device), runs from the host's first COMMAND on one
 1 kHz tick per millisecond of wall time, and ends with CLOSE or when the host
-has been silent for a second. The physics is the FMUs' own: the emulators
+has been silent for a second. When the host sends the body's state itself
+(BODY_FROM_HOST: the simulated body stayed in the master), that body lives in
+the master's time, so the device steps once per COMMAND instead (lockstep). The physics is the FMUs' own: the emulators
 step instances of the Lisa and Forceplate slave classes, and the LISA
 emulator steps the person (hardware/person.py) on them, so a HIL trial runs
 with no hardware at all.
@@ -92,6 +94,7 @@ class TargetEmulator:
         self.safe = False
         self.watchdog_tripped = False
         self.opened_packet = b""
+        self.lockstep = False
 
     # --- what a device provides -----------------------------------------------------------------
     def open_session(self, parameters: dict[str, Any], step: float) -> list[float]:
@@ -206,7 +209,10 @@ class TargetEmulator:
             self._go_safe("the host commanded the safe state")
         if self.state == "armed":
             self.state, self.t0, self.tick = "running", now, 0
-            self.log("running", device=self.name, session=self.session)
+            self.lockstep = bool(pkt.flags & P.BODY_FROM_HOST)
+            self.log("running", device=self.name, session=self.session, lockstep=self.lockstep)
+        if self.lockstep:
+            self._step()       # a simulated body lives in the master's time: one tick per command
 
     def _go_safe(self, reason: str) -> None:
         if not self.safe:
@@ -241,19 +247,19 @@ class TargetEmulator:
         try:
             while not self.stopping:
                 now = time.perf_counter_ns()
-                if self.state == "running":
+                if self.state == "running" and not self.lockstep:
                     wait = self.t0 + self.tick * self.period_ns - now
                     if wait > 0:
                         time.sleep(wait * 1e-9)
                 else:
-                    select.select(sockets, [], [], 0.1)
+                    select.select(sockets, [], [], 0.001 if self.state == "running" else 0.1)
                 for _, handler in extra:
                     handler()
                 now = time.perf_counter_ns()
                 self._drain(now)
                 if self.state != "running":
                     continue
-                while self.state == "running" and self.t0 + self.tick * self.period_ns <= now:
+                while self.state == "running" and not self.lockstep and self.t0 + self.tick * self.period_ns <= now:
                     self._step()
                 silent = now - self.last_command_ns
                 if silent > self.watchdog_ns and not self.watchdog_tripped:

@@ -34,8 +34,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     s = trial.summary
     print(f"{s['scenario']}: {one_line(s)} -> {out}")
     if s.get("lateness_p99_ms") is not None:
-        print(f"real time: lateness p50 {s['lateness_p50_ms']:.3f} ms, p99 {s['lateness_p99_ms']:.3f} ms, "
-              f"max {s['lateness_max_ms']:.3f} ms, {s['late_steps']} steps late by more than one step")
+        print(f"real time: lateness p50 {1e3 * s['lateness_p50_ms']:.1f} us, p99 {1e3 * s['lateness_p99_ms']:.1f} us, "
+              f"max {s['lateness_max_ms']:.2f} ms, {s['late_steps']} steps late by more than one step")
     if s["outcome"] == "error":
         print(f"error: {s['error']['message']}", file=sys.stderr)
         print(f"the trace up to t = {trial.run.end_time:.3f} s is in {out / 'trace.csv'}", file=sys.stderr)

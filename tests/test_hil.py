@@ -271,3 +271,23 @@ def test_no_target_running_is_a_clear_error(tmp_path):
     assert proc.returncode == 1
     assert f"no answer from the lisa target at 127.0.0.1:{lisa_port}" in err
     assert "teleop emulate lisa" in err
+
+
+def test_swapping_only_lisa_keeps_the_simulated_body(tmp_path):
+    """Nothing but the adapter changes: the simulated body drives the emulated LISA (lockstep)."""
+    (port,) = free_udp_ports(1)
+    scenario = tmp_path / "one.yaml"
+    scenario.write_text(f"extends: {SCENARIOS / 'hil-lisa-emulated-simulated-body.yaml'}\n"
+                        f"components:\n  lisa: {{adapter: lisa-udp, options: {{port: {port}}}}}\n")
+    feed, body = free_udp_ports(2)
+    lisa = Emulator("lisa", "--port", str(port), "--feed", f"127.0.0.1:{feed}", "--plate", f"127.0.0.1:{body}")
+    try:
+        proc = run_teleop(scenario, tmp_path / "run", "--display-feed", "none")
+        out, err = proc.communicate(timeout=120)
+    finally:
+        lisa.stop()
+    assert proc.returncode == 0, err
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["outcome"] == "completed"
+    assert {"pilot", "human"} <= set(summary["components"])
+    assert lisa.wait_for("running", 1)["lockstep"] is True
