@@ -129,18 +129,7 @@ class TargetEmulator:
             pass
 
     def _drain(self, now: int) -> None:
-        while True:
-            try:
-                data, addr = self.sock.recvfrom(P.MAX_PACKET)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:
-                return
-            try:
-                pkt = P.decode(data)
-            except P.ProtocolError as e:
-                self.rejected.count("malformed", e.reason)
-                continue
+        for pkt, addr in P.datagrams(self.sock, self.rejected):
             if pkt.device != self.device:
                 self.rejected.count("foreign", "device")
                 continue
@@ -194,13 +183,8 @@ class TargetEmulator:
         return {}
 
     def _on_command(self, pkt: P.Packet, now: int) -> None:
-        if pkt.seq <= self.command_seq:
-            self.rejected.count("stale", "seq")
-            return
-        try:
-            values = pkt.floats()
-        except P.ProtocolError as e:
-            self.rejected.count("malformed", e.reason)
+        values = P.fresh_values(pkt, self.command_seq, self.rejected)
+        if values is None:
             return
         self.command_seq = pkt.seq
         self.command, self.command_flags = values, pkt.flags
@@ -395,24 +379,13 @@ class ForceplateEmulator(TargetEmulator):
         return [(self.feet, self._feel)]
 
     def _feel(self) -> None:
-        while True:
-            try:
-                data, addr = self.feet.recvfrom(P.MAX_PACKET)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:
-                return
-            try:
-                pkt = P.decode(data)
-                values = pkt.floats()
-            except P.ProtocolError as e:
-                self.body_rejected.count("malformed", e.reason)
-                continue
-            if pkt.kind != P.BODY or pkt.device != P.PERSON or len(values) != 5 or not addr[0].startswith("127."):
+        for pkt, addr in P.datagrams(self.feet, self.body_rejected):
+            if pkt.kind != P.BODY or pkt.device != P.PERSON or not addr[0].startswith("127."):
                 self.body_rejected.count("foreign", "not a body packet from this machine")
                 continue
-            if pkt.seq <= self.body_seq and pkt.seq > 1:
-                self.body_rejected.count("stale", "seq")
+            # The LISA emulator's numbering starts again when it restarts.
+            values = P.fresh_values(pkt, self.body_seq if pkt.seq > 1 else 0, self.body_rejected, 5)
+            if values is None:
                 continue
             self.body_seq = pkt.seq
             self.body_state = values[1:]

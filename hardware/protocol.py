@@ -40,7 +40,7 @@ import struct
 import time
 import zlib
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Iterator
 
 MAGIC = b"TLOP"
 VERSION = 1
@@ -149,3 +149,39 @@ class Rejections:
     def as_dict(self) -> dict[str, Any]:
         return {"malformed": self.malformed, "foreign": self.foreign, "stale": self.stale,
                 "reasons": dict(sorted(self.reasons.items()))}
+
+
+def datagrams(sock: Any, rejected: Rejections) -> Iterator[tuple[Packet, Any]]:
+    """The packets waiting on a non-blocking socket, in order, with their sender; the ones that do not
+    decode are counted as malformed and skipped."""
+    recv = sock.recvfrom
+    while True:
+        try:
+            data, addr = recv(MAX_PACKET)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:   # e.g. an ICMP error reported on the socket: not a packet
+            return
+        try:
+            pkt = decode(data)
+        except ProtocolError as e:
+            rejected.count("malformed", e.reason)
+            continue
+        yield pkt, addr
+
+
+def fresh_values(pkt: Packet, last_seq: int, rejected: Rejections, size: int | None = None) -> tuple[float, ...] | None:
+    """The float payload of a packet numbered above ``last_seq`` (of ``size`` values, when given), or None,
+    counted as stale or malformed."""
+    if pkt.seq <= last_seq:
+        rejected.count("stale", "seq")
+        return None
+    try:
+        values = pkt.floats()
+    except ProtocolError as e:
+        rejected.count("malformed", e.reason)
+        return None
+    if size is not None and len(values) != size:
+        rejected.count("malformed", "size")
+        return None
+    return values

@@ -116,7 +116,11 @@ class UdpDeviceAdapter(DeviceAdapter):
                 continue
             finally:
                 self.sock.setblocking(False)
-            pkt = self._accept(data, addr)
+            try:
+                pkt = self._accept(P.decode(data), addr)
+            except P.ProtocolError as e:
+                self.rejected.count("malformed", e.reason)
+                continue
             if pkt is None:
                 continue
             if pkt.kind == P.REFUSED:
@@ -129,13 +133,8 @@ class UdpDeviceAdapter(DeviceAdapter):
         self.seq += 1
         return self.seq
 
-    def _accept(self, data: bytes, addr: Any) -> P.Packet | None:
-        """A packet from our peer and session, or None (counted)."""
-        try:
-            pkt = P.decode(data)
-        except P.ProtocolError as e:
-            self.rejected.count("malformed", e.reason)
-            return None
+    def _accept(self, pkt: P.Packet, addr: Any) -> P.Packet | None:
+        """The packet if it is from our peer and session, else None (counted)."""
         if addr != self.peer:
             self.rejected.count("foreign", "address")
             return None
@@ -162,28 +161,12 @@ class UdpDeviceAdapter(DeviceAdapter):
         self.publish(self.status_outputs(values))
 
     def _drain(self, now: int) -> None:
-        recv = self.sock.recvfrom
-        while True:
-            try:
-                data, addr = recv(P.MAX_PACKET)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:   # e.g. ICMP errors reported on the socket: not a packet
-                return
-            pkt = self._accept(data, addr)
-            if pkt is None:
+        for pkt, addr in P.datagrams(self.sock, self.rejected):
+            if self._accept(pkt, addr) is None:
                 continue
             if pkt.kind == P.STATUS:
-                if pkt.seq <= self.status_seq:
-                    self.rejected.count("stale", "seq")
-                    continue
-                try:
-                    values = pkt.floats()
-                except P.ProtocolError as e:
-                    self.rejected.count("malformed", e.reason)
-                    continue
-                if len(values) != self.status_size:
-                    self.rejected.count("malformed", "status size")
+                values = P.fresh_values(pkt, self.status_seq, self.rejected, self.status_size)
+                if values is None:
                     continue
                 self.status_seq = pkt.seq
                 self.statuses += 1
