@@ -12,7 +12,6 @@ emulator can honour.
 """
 from __future__ import annotations
 
-import math
 from array import array
 from functools import lru_cache
 from typing import Any, ClassVar, Sequence
@@ -225,7 +224,3 @@ class DeviceAdapter(Component):
 
     def close_device(self) -> None:
         pass
-
-
-def finite(values: Sequence[float]) -> bool:
-    return all(math.isfinite(v) for v in values)

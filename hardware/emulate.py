@@ -224,8 +224,8 @@ class TargetEmulator:
         set_timer_slack(1)
         scheduler = raise_priority(DEVICE_PRIORITY)
         gc.disable()
-        sockets = [self.sock] + [s for s, _ in self.extra_sockets()]
         extra = self.extra_sockets()
+        sockets = [self.sock] + [s for s, _ in extra]
         self.log("listening", device=self.name, address=f"{self.address[0]}:{self.address[1]}",
                  watchdog_ms=self.watchdog_ns / 1e6, pid=os.getpid(), scheduler=scheduler)
         try:

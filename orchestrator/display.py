@@ -315,6 +315,7 @@ def _serve(listen: tuple[str, int], fps: float, screenshot: Path | None, linger:
     bad = 0
     last_draw = 0.0
     done_at: float | None = None
+    shown: DisplayFrame | None = None
     while True:
         try:
             data = sock.recv(256)
@@ -335,17 +336,18 @@ def _serve(listen: tuple[str, int], fps: float, screenshot: Path | None, linger:
                 data = None
         sock.settimeout(min(period, 0.5))
         now = time.perf_counter()
-        if latest is not None and now - last_draw >= period:
+        if latest is not None and latest is not shown and now - last_draw >= period:
+            shown = latest
             view.update(latest)
-            if screenshot is None:
-                fig.canvas.flush_events()
             last_draw = now
             drawn += 1
             t_first = t_first or now
             if latest.final and done_at is None:
                 done_at = now
-        if screenshot is None and not plt.fignum_exists(fig.number):
-            break
+        if screenshot is None:
+            fig.canvas.flush_events()           # keep the window responsive between frames
+            if not plt.fignum_exists(fig.number):
+                break
         if done_at is not None and (screenshot is not None or now - done_at > linger):
             break
     if screenshot is not None and latest is not None:
