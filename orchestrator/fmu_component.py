@@ -17,6 +17,7 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import itertools
+import os
 import tempfile
 import threading
 import weakref
@@ -36,6 +37,8 @@ FMI_FATAL = 4
 _extract_lock = threading.Lock()
 _extracted: dict[str, str] = {}
 _extract_root: tempfile.TemporaryDirectory | None = None
+_extract_pid = 0
+_parent_roots: list[tempfile.TemporaryDirectory] = []
 
 
 def file_sha256(path: Path) -> str:
@@ -48,11 +51,17 @@ def file_sha256(path: Path) -> str:
 
 def _unpacked(path: Path, sha: str) -> str:
     """One unpacked copy per FMU content per process (instances of one FMU share it)."""
-    global _extract_root
+    global _extract_root, _extract_pid
     with _extract_lock:
         if sha not in _extracted:
-            if _extract_root is None:
+            if _extract_root is None or _extract_pid != os.getpid():
+                # A forked worker unpacks into a folder of its own: two workers writing one library
+                # into the parent's folder while another maps it die of SIGBUS. The parent's folder
+                # stays referenced (its finalizer must not delete it from the child).
+                if _extract_root is not None:
+                    _parent_roots.append(_extract_root)
                 _extract_root = tempfile.TemporaryDirectory(prefix="teleop-fmus-")
+                _extract_pid = os.getpid()
             _extracted[sha] = extract(str(path), unzipdir=str(Path(_extract_root.name) / sha[:16]))
         return _extracted[sha]
 
