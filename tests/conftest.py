@@ -24,3 +24,20 @@ def built_fmus(fmu_cache: Path) -> dict[str, Path]:
     from fmus.build import ensure_fmus
 
     return ensure_fmus()
+
+
+_exit_status = 0
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    global _exit_status
+    _exit_status = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config: pytest.Config) -> None:
+    """Leave as `teleop` does (orchestrator.cli.exit_now): the tests load pythonfmu FMUs in this
+    process, and PythonFMU 0.7.0's exit-time finalizer can abort a process whose work is done."""
+    from orchestrator.cli import exit_now
+
+    exit_now(_exit_status)
