@@ -1,4 +1,5 @@
-"""The seven FMUs of the teleoperation loop: one pythonfmu slave class per module.
+"""The seven FMUs of the teleoperation loop, and the Bench of the HMI's own tests: one
+pythonfmu slave class per module.
 
 ``models/`` holds the physics as plain Python (shared with the hardware
 emulators); ``base.py`` the slave base class; ``build.py`` turns the slave
@@ -13,5 +14,6 @@ FMU_MODULES: dict[str, str] = {
     "Forceplate": "forceplate_fmu",
     "Mapping": "mapping_fmu",
     "RobotLIP": "robot_lip_fmu",
+    "Bench": "bench_fmu",
 }
 """FMU (model identifier) -> slave module in this package."""

@@ -20,27 +20,28 @@ class Forceplate(TeleopSlave):
         self.input("cop_y", 0.0, "m", "True lateral CoP (0 in the sagittal model)")
         self.input("grf_x", 0.0, "N", "Horizontal ground reaction on the subject")
         self.input("grf_z", 0.0, "N", "Vertical ground reaction on the subject")
+        self.input("grf_y", 0.0, "N", "Lateral ground reaction on the subject (0 in the sagittal model; calibration loads)")
         self.output("cop_x_measured", "m", "CoP x from the reconstructed wrench, -M_y / F_z",
-                    init_deps=("cop_x", "grf_x", "grf_z"))
+                    init_deps=("cop_x", "grf_x", "grf_y", "grf_z"))
         self.output("cop_y_measured", "m", "CoP y from the reconstructed wrench, M_x / F_z",
-                    init_deps=("cop_y", "grf_x", "grf_z"))
+                    init_deps=("cop_y", "grf_x", "grf_y", "grf_z"))
         for axis in ("fx", "fy", "fz", "mx", "my", "mz"):
             unit = "N" if axis[0] == "f" else "N.m"
             self.output(axis, unit, f"Reconstructed wrench on the plate, {axis[0].upper()}_{axis[1]}",
-                        init_deps=("cop_x", "cop_y", "grf_x", "grf_z"))
+                        init_deps=("cop_x", "cop_y", "grf_x", "grf_y", "grf_z"))
         for i in range(1, 7):
             self.output(f"cell_{i}", "N", f"Load cell {i} reading, tension positive",
-                        init_deps=("cop_x", "cop_y", "grf_x", "grf_z"))
+                        init_deps=("cop_x", "cop_y", "grf_x", "grf_y", "grf_z"))
 
     def build_model(self, dt: float) -> None:
         true = load_wrench_matrix(self.plate) if self.plate else nominal_wrench_matrix()
         estimate = load_wrench_matrix(self.calibration) if self.calibration else nominal_wrench_matrix()
         self.model = ForceplateSensor(true_matrix=true, estimate_matrix=estimate, cell_noise=self.cell_noise,
                                       fz_min=self.fz_min, seed=self.seed)
-        self.model.measure(self.cop_x, self.cop_y, self.grf_x, self.grf_z)
+        self.model.measure(self.cop_x, self.cop_y, self.grf_x, self.grf_z, self.grf_y)
 
     def step(self, current_time: float, step_size: float) -> bool:
-        self.model.measure(self.cop_x, self.cop_y, self.grf_x, self.grf_z)
+        self.model.measure(self.cop_x, self.cop_y, self.grf_x, self.grf_z, self.grf_y)
         self.publish()
         return True
 

@@ -49,3 +49,143 @@ def plot_trial(path: Path, times: Sequence[float], columns: dict[str, Sequence[f
             ax.axvline(countdown, color="grey", lw=0.8, ls=":")
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def save_figure(fig: object, path: Path, dpi: int = 110) -> None:
+    """Write a matplotlib figure to ``path`` through a .part file, so no half-written plot is left."""
+    import os
+
+    tmp = path.with_name(path.name + ".part")
+    fig.savefig(tmp, dpi=dpi, format=path.suffix.lstrip(".") or "png")  # type: ignore[attr-defined]
+    os.replace(tmp, path)
+
+
+def plot_lisa_identification(path: Path, by_test: dict, line: dict | None, steps: dict | None,
+                             chirp: dict | None, chirp_signals: list) -> None:
+    """LISA's characterisation in the layout of the paper's Fig. 2: (a) trapezoid test and the
+    force-current line, (b) step responses, (c) chirp test and the second-order fit."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, axes = plt.subplots(2, 3, figsize=(15, 7.5), constrained_layout=True)
+    (ax_trap, ax_step, ax_chirp), (ax_line, ax_norm, ax_bode) = axes
+    colours = plt.get_cmap("tab10")
+
+    def empty(ax: object, text: str) -> None:
+        ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, color="grey")  # type: ignore
+
+    # (a) trapezoids, overlaid from the start of each trial; the line through the plateaus.
+    runs = by_test.get("trapezoid", [])
+    if runs and line:
+        amplitudes = sorted({p["command_N"] for p in line["points"] if p["command_N"] != 0.0})
+        colour_of = {a: colours(i % 10) for i, a in enumerate(amplitudes)}
+        for run in runs:
+            t, cmd, force = run.time, run.column("bench.force_cmd"), run.column("lisa.force_measured")
+            trial = run.columns.get("bench.trial")
+            if trial is None:
+                ax_trap.plot(t, force, lw=0.6)
+                ax_trap.plot(t, cmd, "k--", lw=0.6)
+                continue
+            edges = np.flatnonzero(np.diff(trial) != 0.0) + 1
+            for start, end in zip([0, *edges], [*edges, len(t)]):
+                if trial[start] == 0.0:
+                    continue
+                peak = cmd[start:end][np.argmax(np.abs(cmd[start:end]))]
+                ax_trap.plot(t[start:end] - t[start], force[start:end], lw=0.5, color=colour_of.get(peak, "grey"))
+                ax_trap.plot(t[start:end] - t[start], cmd[start:end], "k--", lw=0.4)
+        ax_trap.set_xlabel("time from the start of a trial (s)")
+        ax_trap.set_ylabel("force (N)")
+        ax_trap.set_title("(a) trapezoid test: load cell (colour), command (dashed)", fontsize=10)
+        for run in runs:
+            ax_line.plot(run.column("lisa.current_cmd")[::4], run.column("lisa.force_measured")[::4], ".",
+                         ms=1, color="lightgrey")
+        currents = np.array([p["current_A"] for p in line["points"]])
+        forces = np.array([p["force_N"] for p in line["points"]])
+        ax_line.plot(currents, forces, "o", ms=4, color="tab:blue", label="steady state (plateaus)")
+        span = np.array(line["current_range_A"])
+        ax_line.plot(span, line["force_per_amp"] * span + line["offset_N"], "r-", lw=1.2,
+                     label=f"fit: {line['force_per_amp']:.3f} N/A {line['offset_N']:+.2f} N "
+                           f"(rms {line['residual_rms_N']:.2f} N)")
+        ax_line.set_xlabel("current command (A)")
+        ax_line.set_ylabel("force (N)")
+        ax_line.legend(fontsize=8, loc="upper left")
+    else:
+        empty(ax_trap, "no trapezoid run")
+        empty(ax_line, "no trapezoid run")
+
+    # (b) steps from rest, overlaid from their onset; the normalised response near the rise.
+    if steps:
+        amplitudes = sorted({s["command_N"] for s in steps["trials"]})
+        colour_of = {a: colours(i % 10) for i, a in enumerate(amplitudes)}
+        shown: set = set()
+        for run in by_test.get("step", []):
+            t, force = run.time, run.column("lisa.force_measured")
+            for s in (s for s in steps["trials"] if s["run"] == str(run.path)):
+                sel = (t >= s["onset_s"] - 0.01) & (t <= s["onset_s"] + 0.15)
+                tt = 1e3 * (t[sel] - s["onset_s"])
+                label = f"{s['command_N']:g} N" if s["command_N"] not in shown else None
+                shown.add(s["command_N"])
+                ax_step.plot(tt, force[sel], lw=0.7, color=colour_of[s["command_N"]], label=label)
+                ax_step.hlines(s["command_N"], 0, 150, colors="k", linestyles="--", lw=0.4)
+                pre = force[(t >= s["onset_s"] - 0.05) & (t < s["onset_s"])]
+                base = float(pre.mean()) if pre.size else 0.0
+                ax_norm.plot(tt, (force[sel] - base) / (s["final_N"] - base), lw=0.6,
+                             color=colour_of[s["command_N"]])
+        rise = steps["rise_time_100_ms"]
+        ax_step.set_xlabel("time from the step (ms)")
+        ax_step.set_ylabel("force (N)")
+        ax_step.set_title("(b) step responses: load cell, command (dashed)", fontsize=10)
+        ax_step.legend(fontsize=7, ncol=3, loc="center right")
+        ax_norm.axhline(1.0, color="k", lw=0.6)
+        ax_norm.axvline(rise, color="r", lw=1.0, label=f"100 % rise time {rise:.2f} ms (mean)")
+        ax_norm.set_xlim(-5, 60)
+        ax_norm.set_xlabel("time from the step (ms)")
+        ax_norm.set_ylabel("force / final value")
+        ax_norm.legend(fontsize=8, loc="lower right")
+    else:
+        empty(ax_step, "no step run")
+        empty(ax_norm, "no step run")
+
+    # (c) chirp: force against the model's, and the frequency response against the fit.
+    if chirp and chirp_signals:
+        from scipy import signal as sig
+
+        m, b, k, c = (chirp["reflected_inertia_kg"], chirp["damping_N_s_per_m"], chirp["stiffness_N_per_m"],
+                      chirp["force_offset_N"])
+        s0 = chirp_signals[0]
+        t_used = s0.time[s0.used]
+        ax_chirp.plot(s0.time, s0.force, lw=0.5, color="tab:blue", label="applied force (load cell)")
+        ax_chirp.plot(t_used, s0.regressors @ np.array([m, b, k, c]), "--", lw=0.8, color="tab:red",
+                      label=f"fit: m {m:.3f} kg, b {b:.2f} N s/m, k {k:.2f} N/m")
+        ax_chirp.set_xlabel("time (s)")
+        ax_chirp.set_ylabel("force (N)")
+        ax_chirp.set_title("(c) chirp test: force and joint position", fontsize=10)
+        ax_chirp.legend(fontsize=8, loc="lower left")
+        twin = ax_chirp.twinx()
+        twin.plot(s0.time, 1e3 * s0.position, lw=0.6, color="tab:green")
+        twin.set_ylabel("joint position (mm)", color="tab:green")
+        dt = float(np.median(np.diff(s0.time)))
+        nper = min(len(s0.time), int(round(2.0 / dt)))
+        freq, p_ff = sig.welch(s0.force, fs=1.0 / dt, nperseg=nper)
+        _, p_fx = sig.csd(s0.force, s0.position, fs=1.0 / dt, nperseg=nper)
+        f1 = float(s0.run.parameters.get("chirp_f1", 5.0))
+        f0 = float(s0.run.parameters.get("chirp_f0", 0.3))
+        band = (freq >= f0) & (freq <= f1)
+        ax_bode.loglog(freq[band], np.abs(p_fx[band] / p_ff[band]), ".", color="tab:blue", label="measured X/F (H1, Welch)")
+        w = 2 * np.pi * freq[band]
+        _, h = sig.freqs([1.0], [m, b, k], worN=w)
+        ax_bode.loglog(freq[band], np.abs(h), "r-", label="second-order fit")
+        ax_bode.set_xlabel("frequency (Hz)")
+        ax_bode.set_ylabel("|X/F| (m/N)")
+        ax_bode.legend(fontsize=8)
+    else:
+        empty(ax_chirp, "no chirp run")
+        empty(ax_bode, "no chirp run")
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    fig.suptitle("LISA characterisation (after Wang and Ramos, Fig. 2)", fontsize=11)
+    save_figure(fig, path)
+    plt.close(fig)

@@ -14,9 +14,13 @@ import platform
 import sys
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from .component import TeleopError
 from .observers import Recorder
+
+if TYPE_CHECKING:
+    import numpy
 
 PACKAGES = ("teleop-cosim", "fmpy", "pythonfmu", "numpy", "scipy", "matplotlib", "pyyaml", "pydantic")
 
@@ -36,6 +40,43 @@ def read_trace(path: Path) -> tuple[list[str], list[list[float]]]:
         header = f.readline().strip().split(",")
         rows = [[float(x) for x in line.split(",")] for line in f if line.strip()]
     return header, rows
+
+
+class DataError(TeleopError):
+    """Input data (a trace, a calibration data file) that cannot be used; says where and how to mend."""
+
+
+def read_table(path: Path) -> tuple[list[str], "numpy.ndarray"]:
+    """A trace.csv-like file as its header and a float array (rows x columns), every row checked.
+
+    Raises DataError naming the file and line of the first row that is short, long or not numbers.
+    """
+    import numpy
+
+    try:
+        header, rows = read_trace(path)
+    except FileNotFoundError:
+        raise DataError(f"{path}: no such file") from None
+    except (UnicodeDecodeError, ValueError):
+        rows = None
+    if rows is not None and all(len(r) == len(header) for r in rows):
+        if not rows:
+            raise DataError(f"{path}: no data rows under the header")
+        return header, numpy.array(rows, dtype=float)
+    with open(path, encoding="ascii", errors="replace") as f:
+        header = f.readline().strip().split(",")
+        for lineno, line in enumerate(f, start=2):
+            if not line.strip():
+                continue
+            cells = line.strip().split(",")
+            if len(cells) != len(header):
+                raise DataError(f"{path}:{lineno}: {len(cells)} values, the header names {len(header)} columns")
+            for name, cell in zip(header, cells):
+                try:
+                    float(cell)
+                except ValueError:
+                    raise DataError(f"{path}:{lineno}: column '{name}': {cell!r} is not a number") from None
+    raise DataError(f"{path}: cannot be read as a table of numbers")
 
 
 def package_versions() -> dict[str, str]:

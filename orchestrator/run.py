@@ -100,7 +100,7 @@ def run_trial(scenario: Scenario, out_dir: Path | None, *, plot: bool = True,
         out_dir.mkdir(parents=True, exist_ok=True)
         write_trace(out_dir / "trace.csv", recorder)
         write_json(out_dir / "summary.json", summary)
-        if plot and recorder.times:
+        if plot and recorder.times and "robot.x" in recorder.names:   # the loop plot; rigs have none
             from .plots import plot_trial
 
             task = structure.components.get("task")

@@ -10,7 +10,7 @@ components:
   pilot:      {fmu: Pilot}
   human:      {fmu: HumanLIP}
   lisa:       {fmu: Lisa}
-  forceplate: {fmu: Forceplate, inputs: {cop_y: 0.0}}
+  forceplate: {fmu: Forceplate, inputs: {cop_y: 0.0, grf_y: 0.0}}
   robot:      {fmu: RobotLIP}
   mapping:    {fmu: Mapping}
   task:       {fmu: Task}

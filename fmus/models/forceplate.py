@@ -68,9 +68,9 @@ def load_wrench_matrix(path: str | Path) -> Matrix:
     return [[float(v) for v in row] for row in matrix]
 
 
-def subject_wrench(cop_x: float, cop_y: float, grf_x: float, grf_z: float) -> list[float]:
+def subject_wrench(cop_x: float, cop_y: float, grf_x: float, grf_z: float, grf_y: float = 0.0) -> list[float]:
     """Wrench the subject exerts on the plate: minus the ground reaction, applied at the CoP."""
-    fx, fy, fz = -grf_x, 0.0, -grf_z
+    fx, fy, fz = -grf_x, -grf_y, -grf_z
     return [fx, fy, fz, cop_y * fz, -cop_x * fz, cop_x * fy - cop_y * fx]
 
 
@@ -94,9 +94,7 @@ class ForceplateSensor:
     def __init__(self, *, true_matrix: Matrix, estimate_matrix: Matrix, cell_noise: float,
                  fz_min: float, seed: int) -> None:
         inv = inverse(true_matrix)
-        # The subject's wrench has F_y = 0 in the sagittal model: keep the columns of
-        # F_x, F_z, M_x, M_y, M_z.
-        self._cells_from = tuple(row[k] for row in inv for k in (0, 2, 3, 4, 5))
+        self._cells_from = tuple(row[k] for row in inv for k in range(6))
         self._rows = tuple(v for row in estimate_matrix for v in row)
         self.cell_noise = cell_noise
         self.fz_min = fz_min
@@ -105,17 +103,18 @@ class ForceplateSensor:
         self.wrench = (0.0,) * 6
         self.cop_x = self.cop_y = 0.0
 
-    def measure(self, cop_x: float, cop_y: float, grf_x: float, grf_z: float) -> None:
-        fx, fz = -grf_x, -grf_z
-        mx, my, mz = cop_y * fz, -cop_x * fz, -cop_y * fx
-        (a0, b0, c0, d0, e0, a1, b1, c1, d1, e1, a2, b2, c2, d2, e2,
-         a3, b3, c3, d3, e3, a4, b4, c4, d4, e4, a5, b5, c5, d5, e5) = self._cells_from
-        f0 = a0 * fx + b0 * fz + c0 * mx + d0 * my + e0 * mz
-        f1 = a1 * fx + b1 * fz + c1 * mx + d1 * my + e1 * mz
-        f2 = a2 * fx + b2 * fz + c2 * mx + d2 * my + e2 * mz
-        f3 = a3 * fx + b3 * fz + c3 * mx + d3 * my + e3 * mz
-        f4 = a4 * fx + b4 * fz + c4 * mx + d4 * my + e4 * mz
-        f5 = a5 * fx + b5 * fz + c5 * mx + d5 * my + e5 * mz
+    def measure(self, cop_x: float, cop_y: float, grf_x: float, grf_z: float, grf_y: float = 0.0) -> None:
+        """Cells, wrench and CoP for a subject at (cop_x, cop_y) with ground reaction (grf_x, grf_y, grf_z)."""
+        fx, fy, fz = -grf_x, -grf_y, -grf_z
+        mx, my, mz = cop_y * fz, -cop_x * fz, cop_x * fy - cop_y * fx
+        (a0, g0, b0, c0, d0, e0, a1, g1, b1, c1, d1, e1, a2, g2, b2, c2, d2, e2,
+         a3, g3, b3, c3, d3, e3, a4, g4, b4, c4, d4, e4, a5, g5, b5, c5, d5, e5) = self._cells_from
+        f0 = a0 * fx + g0 * fy + b0 * fz + c0 * mx + d0 * my + e0 * mz
+        f1 = a1 * fx + g1 * fy + b1 * fz + c1 * mx + d1 * my + e1 * mz
+        f2 = a2 * fx + g2 * fy + b2 * fz + c2 * mx + d2 * my + e2 * mz
+        f3 = a3 * fx + g3 * fy + b3 * fz + c3 * mx + d3 * my + e3 * mz
+        f4 = a4 * fx + g4 * fy + b4 * fz + c4 * mx + d4 * my + e4 * mz
+        f5 = a5 * fx + g5 * fy + b5 * fz + c5 * mx + d5 * my + e5 * mz
         s = self.cell_noise
         if s > 0.0:
             pair = self._pair
