@@ -225,10 +225,10 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """``teleop calibrate forceplate DATA [--out FILE]``."""
-    p = sub.add_parser("calibrate", help="calibrate an HMI sensor from known loads")
-    devices = p.add_subparsers(dest="device", required=True, metavar="DEVICE")
-    q = devices.add_parser("forceplate", help="the forceplate's J^-T by least squares from known wrenches",
-                           description=__doc__.split("\n\n")[0])
+    from .cli import device_command
+
+    q = device_command(sub, "calibrate", "calibrate an HMI sensor from known loads", "forceplate",
+                       "the forceplate's J^-T by least squares from known wrenches", __doc__.split("\n\n")[0])
     q.add_argument("data", metavar="DATA",
                    help="CSV: [time,] F_x, F_y, F_z, M_x, M_y, M_z, cell_1..cell_6 (or a result folder of "
                         "scenarios/forceplate-calibration.yaml)")

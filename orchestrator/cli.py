@@ -84,6 +84,14 @@ def scenario_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--master", choices=["gauss-seidel", "jacobi"], help="master algorithm (default: the file's)")
 
 
+def device_command(sub: argparse._SubParsersAction, command: str, help: str, device: str, device_help: str,
+                   description: str) -> argparse.ArgumentParser:
+    """The parser of ``teleop COMMAND DEVICE ...`` (e.g. ``identify lisa``), for the module to add arguments to."""
+    p = sub.add_parser(command, help=help)
+    devices = p.add_subparsers(dest="device", required=True, metavar="DEVICE")
+    return devices.add_parser(device, help=device_help, description=description)
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     """The core commands: run, check, build."""
     p = sub.add_parser("run", help="run one scenario and write trace.csv, summary.json, plot.png")

@@ -358,10 +358,10 @@ def _cmd_identify(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """``teleop identify lisa RESULT_DIR... --out DIR``."""
-    p = sub.add_parser("identify", help="fit the paper's HMI models to the results of its characterisation tests")
-    devices = p.add_subparsers(dest="device", required=True, metavar="DEVICE")
-    q = devices.add_parser("lisa", help="LISA: force-current line, step rise time, reflected inertia",
-                           description=__doc__.split("\n\n")[0])
+    from .cli import device_command
+
+    q = device_command(sub, "identify", "fit the paper's HMI models to the results of its characterisation tests",
+                       "lisa", "LISA: force-current line, step rise time, reflected inertia", __doc__.split("\n\n")[0])
     q.add_argument("results", nargs="+", metavar="RESULT_DIR",
                    help="result folders of teleop run scenarios/lisa-{trapezoid,step,chirp}.yaml")
     q.add_argument("--out", default="results/lisa-identification",

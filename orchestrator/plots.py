@@ -51,6 +51,15 @@ def plot_trial(path: Path, times: Sequence[float], columns: dict[str, Sequence[f
     plt.close(fig)
 
 
+def _labels(ax: object, xlabel: str, ylabel: str, title: str | None = None, legend: str | None = None) -> None:
+    ax.set_xlabel(xlabel)  # type: ignore[attr-defined]
+    ax.set_ylabel(ylabel)  # type: ignore[attr-defined]
+    if title:
+        ax.set_title(title, fontsize=10)  # type: ignore[attr-defined]
+    if legend:
+        ax.legend(fontsize=8, loc=legend)  # type: ignore[attr-defined]
+
+
 def save_figure(fig: object, path: Path, dpi: int = 110) -> None:
     """Write a matplotlib figure to ``path`` through a .part file, so no half-written plot is left."""
     import os
@@ -68,6 +77,7 @@ def plot_lisa_identification(path: Path, by_test: dict, line: dict | None, steps
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
     import numpy as np
 
     fig, axes = plt.subplots(2, 3, figsize=(15, 7.5), constrained_layout=True)
@@ -76,6 +86,7 @@ def plot_lisa_identification(path: Path, by_test: dict, line: dict | None, steps
 
     def empty(ax: object, text: str) -> None:
         ax.text(0.5, 0.5, text, ha="center", va="center", transform=ax.transAxes, color="grey")  # type: ignore
+        ax.set_axis_off()  # type: ignore[attr-defined]
 
     # (a) trapezoids, overlaid from the start of each trial; the line through the plateaus.
     runs = by_test.get("trapezoid", [])
@@ -96,9 +107,8 @@ def plot_lisa_identification(path: Path, by_test: dict, line: dict | None, steps
                 peak = cmd[start:end][np.argmax(np.abs(cmd[start:end]))]
                 ax_trap.plot(t[start:end] - t[start], force[start:end], lw=0.5, color=colour_of.get(peak, "grey"))
                 ax_trap.plot(t[start:end] - t[start], cmd[start:end], "k--", lw=0.4)
-        ax_trap.set_xlabel("time from the start of a trial (s)")
-        ax_trap.set_ylabel("force (N)")
-        ax_trap.set_title("(a) trapezoid test: load cell (colour), command (dashed)", fontsize=10)
+        _labels(ax_trap, "time from the start of a trial (s)", "force (N)",
+                "(a) trapezoid test: load cell (colour), command (dashed)")
         for run in runs:
             ax_line.plot(run.column("lisa.current_cmd")[::4], run.column("lisa.force_measured")[::4], ".",
                          ms=1, color="lightgrey")
@@ -109,9 +119,7 @@ def plot_lisa_identification(path: Path, by_test: dict, line: dict | None, steps
         ax_line.plot(span, line["force_per_amp"] * span + line["offset_N"], "r-", lw=1.2,
                      label=f"fit: {line['force_per_amp']:.3f} N/A {line['offset_N']:+.2f} N "
                            f"(rms {line['residual_rms_N']:.2f} N)")
-        ax_line.set_xlabel("current command (A)")
-        ax_line.set_ylabel("force (N)")
-        ax_line.legend(fontsize=8, loc="upper left")
+        _labels(ax_line, "current command (A)", "force (N)", legend="upper left")
     else:
         empty(ax_trap, "no trapezoid run")
         empty(ax_line, "no trapezoid run")
@@ -135,16 +143,12 @@ def plot_lisa_identification(path: Path, by_test: dict, line: dict | None, steps
                 ax_norm.plot(tt, (force[sel] - base) / (s["final_N"] - base), lw=0.6,
                              color=colour_of[s["command_N"]])
         rise = steps["rise_time_100_ms"]
-        ax_step.set_xlabel("time from the step (ms)")
-        ax_step.set_ylabel("force (N)")
-        ax_step.set_title("(b) step responses: load cell, command (dashed)", fontsize=10)
+        _labels(ax_step, "time from the step (ms)", "force (N)", "(b) step responses: load cell, command (dashed)")
         ax_step.legend(fontsize=7, ncol=3, loc="center right")
         ax_norm.axhline(1.0, color="k", lw=0.6)
         ax_norm.axvline(rise, color="r", lw=1.0, label=f"100 % rise time {rise:.2f} ms (mean)")
         ax_norm.set_xlim(-5, 60)
-        ax_norm.set_xlabel("time from the step (ms)")
-        ax_norm.set_ylabel("force / final value")
-        ax_norm.legend(fontsize=8, loc="lower right")
+        _labels(ax_norm, "time from the step (ms)", "force / final value", legend="lower right")
     else:
         empty(ax_step, "no step run")
         empty(ax_norm, "no step run")
@@ -160,10 +164,7 @@ def plot_lisa_identification(path: Path, by_test: dict, line: dict | None, steps
         ax_chirp.plot(s0.time, s0.force, lw=0.5, color="tab:blue", label="applied force (load cell)")
         ax_chirp.plot(t_used, s0.regressors @ np.array([m, b, k, c]), "--", lw=0.8, color="tab:red",
                       label=f"fit: m {m:.3f} kg, b {b:.2f} N s/m, k {k:.2f} N/m")
-        ax_chirp.set_xlabel("time (s)")
-        ax_chirp.set_ylabel("force (N)")
-        ax_chirp.set_title("(c) chirp test: force and joint position", fontsize=10)
-        ax_chirp.legend(fontsize=8, loc="lower left")
+        _labels(ax_chirp, "time (s)", "force (N)", "(c) chirp test: force and joint position", legend="lower left")
         twin = ax_chirp.twinx()
         twin.plot(s0.time, 1e3 * s0.position, lw=0.6, color="tab:green")
         twin.set_ylabel("joint position (mm)", color="tab:green")
@@ -178,9 +179,10 @@ def plot_lisa_identification(path: Path, by_test: dict, line: dict | None, steps
         w = 2 * np.pi * freq[band]
         _, h = sig.freqs([1.0], [m, b, k], worN=w)
         ax_bode.loglog(freq[band], np.abs(h), "r-", label="second-order fit")
-        ax_bode.set_xlabel("frequency (Hz)")
-        ax_bode.set_ylabel("|X/F| (m/N)")
-        ax_bode.legend(fontsize=8)
+        ticks = [f for f in (0.2, 0.3, 0.5, 1, 2, 3, 5, 10, 20) if f0 <= f <= f1]
+        ax_bode.set_xticks(ticks, [f"{f:g}" for f in ticks])
+        ax_bode.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
+        _labels(ax_bode, "frequency (Hz)", "|X/F| (m/N)", legend="best")
     else:
         empty(ax_chirp, "no chirp run")
         empty(ax_bode, "no chirp run")
