@@ -61,6 +61,7 @@ class LisaRun:
     """The Bench's parameters as the run resolved them."""
     implementation: str
     """What stood behind 'lisa' (an FMU, an adapter)."""
+    outcome: str
 
     def column(self, name: str) -> np.ndarray:
         return self.columns[name]
@@ -99,7 +100,8 @@ def load_run(path: Path) -> LisaRun:
         raise DataError(f"{path / 'trace.csv'}: only {len(columns['time'])} rows")
     step = float(summary.get("resolved_scenario", {}).get("step", np.median(np.diff(columns["time"]))))
     implementation = summary.get("components", {}).get("lisa", {}).get("implementation", "?")
-    return LisaRun(path, test, columns["time"], columns, step, parameters, implementation)
+    return LisaRun(path, test, columns["time"], columns, step, parameters, implementation,
+                   str(summary.get("outcome")))
 
 
 def _plateaus(command: np.ndarray) -> list[tuple[int, int]]:
@@ -297,6 +299,8 @@ def identify_lisa(result_dirs: Sequence[Path], out_dir: Path) -> dict[str, Any]:
     steps = step_responses(by_test["step"]) if by_test["step"] else None
     chirp, chirp_signals = second_order_fit(by_test["chirp"]) if by_test["chirp"] else (None, [])
     notes = [f"no {test} run given: its figures are null" for test, rs in by_test.items() if not rs]
+    notes += [f"{r.path}: the run ended with outcome '{r.outcome}', not 'completed': its profile may be cut short"
+              for r in runs if r.outcome != "completed"]
     if steps:
         notes += steps.pop("notes")
     result: dict[str, Any] = {

@@ -115,3 +115,21 @@ def test_forceplate_reads_a_lateral_load():
     plate.measure(0.05, -0.03, 40.0, 700.0)
     assert plate.wrench == pytest.approx(subject_wrench(0.05, -0.03, 40.0, 700.0), abs=1e-9)
     assert plate.cop_x == pytest.approx(0.05) and plate.cop_y == pytest.approx(-0.03)
+
+
+@pytest.mark.integration
+def test_a_bench_error_names_the_bench_and_says_why(tmp_path):
+    """The FMU's own message reaches the user, attributed to the FMU that failed (not the last one loaded)."""
+    from conftest import SCENARIOS
+    from orchestrator.run import run_trial
+    from orchestrator.scenario import load_scenario
+
+    import gc
+
+    for _ in range(3):   # and the process survives it: no fmi2FreeInstance after fmi2Fatal (PythonFMU 0.7.0)
+        trial = run_trial(load_scenario(SCENARIOS / "lisa-step.yaml", overrides=["bench.repeats=0"]), tmp_path,
+                          plot=False)
+        gc.collect()
+    error = trial.summary["error"]
+    assert trial.summary["outcome"] == "error" and error["component"] == "bench"
+    assert "Bench parameter 'repeats' must be >= 1, got 0" in error["message"]

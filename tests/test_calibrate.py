@@ -96,6 +96,9 @@ def test_cli_writes_a_file_the_forceplate_loads(tmp_path):
     assert doc["format"] == "teleop-forceplate-calibration/1" and doc["loads"] == 49
     assert relative_error(np.array(load_wrench_matrix(out)), true) < 0.005
     assert not list(out.parent.glob("*.part"))
+    first = out.read_bytes()
+    assert teleop("calibrate", "forceplate", str(data), "--out", str(out)).returncode == 0
+    assert out.read_bytes() == first          # same data, same file
 
 
 def test_dead_weights_alone_draw_the_warning(tmp_path):
