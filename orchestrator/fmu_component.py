@@ -141,6 +141,8 @@ class FmuComponent(Component):
         except ComponentError:
             raise
         except Exception as e:
+            if getattr(e, "status", 0) >= FMI_FATAL:   # fmpy's FMICallException: no FMI call after this
+                self._fatal = True
             raise self._failure(call, time, str(e) or type(e).__name__) from e
 
     def set_parameters(self, values: dict[str, Any]) -> None:
