@@ -8,8 +8,10 @@ load cell and encoder) and the Bench's force command:
 * trapezoid -> the force-current line. Every plateau of the command gives one point: the mean
   current command and the mean load-cell force over the plateau's second half (the steady
   state). A least-squares line through them: slope (``force_per_amp``), offset, residual.
-* step -> per step from rest: the onset is one master step before the first row that shows the
-  new command (the master holds a command over the step that ends at that row); the final value
+* step -> per step from rest: the onset is one master step before the first row in which LISA's
+  current command moves (the master holds a command over the step that ends at that row; through
+  an adapter LISA may see the Bench's step a step later, and rate-limited to a ramp, which is
+  reported); the final value
   is the mean force over the second half of the hold; the 100 % rise time is the first crossing of
   the final value (linear interpolation between rows); the settling time is the last exit from a
   band of +-max(2 % of the step, 4 sigma of the load-cell noise) around it.
@@ -36,7 +38,7 @@ from .results import DataError, read_table, write_json
 
 TESTS: dict[str, tuple[str, ...]] = {
     "trapezoid": ("bench.force_cmd", "lisa.current_cmd", "lisa.force_measured"),
-    "step": ("bench.force_cmd", "lisa.force_measured"),
+    "step": ("bench.force_cmd", "lisa.current_cmd", "lisa.force_measured"),
     "chirp": ("lisa.position", "lisa.force_measured"),
 }
 """The Bench profile of each test, and the columns its analysis reads."""
@@ -151,8 +153,10 @@ def step_responses(runs: Sequence[LisaRun]) -> dict[str, Any]:
     """100 % rise time, settling time, overshoot and steady-state error of every step from rest."""
     steps: list[dict[str, Any]] = []
     notes: list[str] = []
+    ramps: list[float] = []
+    delays: list[float] = []
     for run in runs:
-        cmd, force = run.column("bench.force_cmd"), run.column("lisa.force_measured")
+        cmd, current, force = (run.column(n) for n in TESTS["step"])
         t = run.time
         dt = float(np.median(np.diff(t)))
         if dt > 1.5e-3:
@@ -162,7 +166,17 @@ def step_responses(runs: Sequence[LisaRun]) -> dict[str, Any]:
         for (p0, p1), (start, end) in zip(plateaus[:-1], plateaus[1:]):
             if cmd[p0] != 0.0 or cmd[start] == 0.0 or end - start < 4 or p1 - p0 < 2:
                 continue
-            onset = t[start] - run.step
+            # When LISA saw the step: its current command leaves the rest value (at once for the FMU).
+            moved = np.flatnonzero(current[start:end] != current[start - 1])
+            if not moved.size:
+                continue
+            k0 = start + int(moved[0])
+            settled = np.flatnonzero(current[k0:end] == current[end - 1])
+            k1 = k0 + int(settled[0]) if settled.size else k0
+            onset = t[k0] - run.step
+            ramp = float(t[k1] - t[k0] + run.step) if k1 > k0 else 0.0
+            delays.append(float(t[k0] - t[start]))
+            ramps.append(ramp)
             baseline = float(force[p0 + (p1 - p0) // 2:p1].mean())
             late = force[start + (end - start) // 2:end]
             final, noise = float(late.mean()), float(late.std())
@@ -190,9 +204,18 @@ def step_responses(runs: Sequence[LisaRun]) -> dict[str, Any]:
                 "overshoot_percent": 100.0 * float(np.max(sign * (window - final))) / abs(size),
                 "steady_state_error_N": final - float(cmd[start]),
                 "noise_std_N": noise,
+                "command_delay_ms": 1e3 * delays[-1], "command_ramp_ms": 1e3 * ramp,
             })
     if not steps:
-        raise DataError(f"{', '.join(str(r.path) for r in runs)}: no step from rest found in the force command")
+        raise DataError(f"{', '.join(str(r.path) for r in runs)}: no step from rest found in the force command "
+                        "(or LISA's current command never followed it)")
+    if max(delays) > 0.0:
+        notes.append(f"LISA saw the Bench's steps up to {1e3 * max(delays):.1f} ms late (the path to it): rise "
+                     "times count from when its current command moved")
+    if max(ramps) > 0.0:
+        notes.append(f"LISA's current command ramped over up to {1e3 * max(ramps):.1f} ms instead of stepping (a "
+                     "rate limit on the way, e.g. a hardware adapter's safety limit): the rise times count from "
+                     "the start of the ramp and include it")
     rise = np.array([s["rise_time_100_ms"] for s in steps])
     settled = [s["settling_time_ms"] for s in steps if s["settling_time_ms"] is not None]
     by_amplitude: dict[str, dict[str, Any]] = {}
