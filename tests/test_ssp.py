@@ -52,6 +52,8 @@ def test_export_is_a_valid_ssp_that_carries_the_system(pfb_ssp: Path, built_fmus
         names = set(z.namelist())
         text = z.read(SSD_NAME)
         for name, path in built_fmus.items():        # the FMUs themselves, byte for byte
+            if name == "Bench":                      # the HMI tests' signal source: not in the loop
+                continue
             assert hashlib.sha256(z.read(f"resources/{name}.fmu")).digest() == \
                 hashlib.sha256(path.read_bytes()).digest()
         forceplate = etree.fromstring(z.read("resources/forceplate.ssv"))
@@ -71,7 +73,7 @@ def test_export_is_a_valid_ssp_that_carries_the_system(pfb_ssp: Path, built_fmus
     assert binding.get("source") == "resources/forceplate.ssv" and "resources/forceplate.ssv" in names
     assert forceplate.get("name") == PARAMETER_SET
     values = {p.get("name"): p[0].get("value") for p in forceplate.iterfind(".//ssv:Parameter", namespaces=NSMAP)}
-    assert values == {"seed": str(derive_seed(1, "forceplate")), "cop_y": "0.0"}
+    assert values == {"seed": str(derive_seed(1, "forceplate")), "cop_y": "0.0", "grf_y": "0.0"}
 
 
 def test_export_is_deterministic(pfb_ssp: Path, tmp_path: Path) -> None:
@@ -183,7 +185,7 @@ def test_an_ssp_without_teleops_annotation_runs_as_other_tools_read_it(pfb_ssp: 
     assert s.order == ["pilot", "human", "lisa", "forceplate", "robot", "mapping", "task"]   # element order
     assert s.step == 0.001 and s.stop_time == 33.0 and s.stop == []                        # OSP step, no stops
     assert ("robot", "x") in s.record and ("mapping", "k_hmi") not in s.record             # declared outputs
-    assert s.components["forceplate"].inputs == {"cop_y": 0.0}
+    assert s.components["forceplate"].inputs == {"cop_y": 0.0, "grf_y": 0.0}
     assert s.components["pilot"].parameters["seed"] == derive_seed(1, "pilot")
     proc = teleop("check", str(foreign))
     assert proc.returncode == 0, proc.stderr
