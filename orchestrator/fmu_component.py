@@ -197,8 +197,11 @@ class FmuComponent(Component):
         vr_in = (c_uint * n_in)(*(self.variables[n].valueReference for n in inputs))
         vr_out = (c_uint * n_out)(*(self.variables[n].valueReference for n in outputs))
         size_in, size_out = c_size_t(n_in), c_size_t(n_out)
-        self.inputs = buf_in = (c_double * n_in)(*(float(self.variables[n].start or 0.0) for n in inputs))
-        self.outputs = buf_out = (c_double * n_out)()
+        buf_in = (c_double * n_in)(*(float(self.variables[n].start or 0.0) for n in inputs))
+        buf_out = (c_double * n_out)()
+        # The master moves values through memoryviews of the same memory: indexing one costs a
+        # third less than indexing the ctypes array, and there are ~20 such copies per macro step.
+        self.inputs, self.outputs = _doubles(buf_in), _doubles(buf_out)
         self.fmi_in_args, self.fmi_out_args = (vr_in, size_in, buf_in), (vr_out, size_out, buf_out)
         c, t_arg, h_arg = self._c, self._time, self._step
         set_real, do_step, get_real = self._fmi_set_real, self._fmi_do_step, self._fmi_get_real
@@ -329,6 +332,11 @@ class FmuComponent(Component):
 
 def _nothing() -> None:
     pass
+
+
+def _doubles(array: Any) -> memoryview:
+    """A memoryview of a ctypes double array, indexable as floats."""
+    return memoryview(array).cast("B").cast("d")
 
 
 # fmpy's native logger proxy (it formats the variadic message) keeps ONE Python logger for the

@@ -299,25 +299,33 @@ class Master:
         gc_was_enabled = gc.isenabled()
         gc.disable()
         tick = 0
+        wait = pacer.wait if pacer is not None else None
         try:
             while tick < n_steps:
+                # Step to the next observation tick without looking up anything else.
+                end = min(tick + observe_every - tick % observe_every, n_steps)
+                if wait is None:
+                    while tick < end:
+                        macro_step(tick, start + tick * h)
+                        tick += 1
+                else:
+                    while tick < end:
+                        wait(tick)
+                        macro_step(tick, start + tick * h)
+                        tick += 1
                 self.tick = tick
-                if pacer is not None:
-                    pacer.wait(tick)
-                macro_step(tick, start + tick * h)
-                tick += 1
-                if tick % observe_every == 0 or tick == n_steps:
-                    self.tick = tick
-                    t_obs = start + tick * h
-                    stop = None
-                    for obs in observers:
-                        verdict = obs.observe(tick, t_obs)
-                        if verdict and stop is None:
-                            stop = (verdict, type(obs).__name__)
-                    if stop is not None:
-                        return tick, stop
-            self.tick = tick
+                t_obs = start + tick * h
+                stop = None
+                for obs in observers:
+                    verdict = obs.observe(tick, t_obs)
+                    if verdict and stop is None:
+                        stop = (verdict, type(obs).__name__)
+                if stop is not None:
+                    return tick, stop
             return tick, None
+        except BaseException:
+            self.tick = tick            # the tick whose step failed, for the error report
+            raise
         finally:
             if gc_was_enabled:
                 gc.enable()
