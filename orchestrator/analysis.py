@@ -296,13 +296,14 @@ def findings(combos: Sequence[CombinationRow]) -> list[Finding]:
         counts = {s: sum(1 for p in pairs if p[0] == s) for s in subjects}
         better = [s for s in subjects if counts[s] and 2 * wins[s] > counts[s]]
         rated = [s for s in subjects if counts[s]]
+        la, lb = (f"LISA {a}", f"LISA {b}") if varied == "section" else (a.upper(), b.upper())
         out.append(Finding(claim, paper, _most(len(better), len(rated)),
-                           f"{a.upper()} shorter in {sum(wins.values())} of {len(pairs)} paired combinations; "
-                           f"{len(better)} of {len(rated)} subjects better with {a.upper()} in most of theirs "
+                           "no subject has both to compare" if not pairs else
+                           f"{la} shorter in {sum(wins.values())} of {len(pairs)} paired combinations; "
+                           f"{len(better)} of {len(rated)} subjects better with {la} in most of theirs "
                            f"({', '.join(f'S{s}' for s in better) or 'none'}); median "
-                           f"{_f(statistics.median([p[1] for p in pairs]) if pairs else None)} s "
-                           f"({a.upper()}) vs {_f(statistics.median([p[2] for p in pairs]) if pairs else None)} s "
-                           f"({b.upper()})"))
+                           f"{statistics.median([p[1] for p in pairs]):.2f} s ({la}) vs "
+                           f"{statistics.median([p[2] for p in pairs]):.2f} s ({lb})"))
 
     def style_cells(attr: str, lower: bool) -> tuple[int, int, str]:
         """Cells where every HGST subject is below (lower=True) or above every LGLT subject."""
@@ -319,14 +320,18 @@ def findings(combos: Sequence[CombinationRow]) -> list[Finding]:
 
     # 3: HGST chose higher gains, especially with FF.
     k, n, _ = style_cells("gain", lower=False)
-    per_map = []
+    per_map, ratio = [], {}
     for m in ("fb", "ff"):
         h = _mean(value(s, *cell, "gain") for s in hgst for cell in cells if cell[1] == m)
         g = _mean(value(s, *cell, "gain") for s in lglt for cell in cells if cell[1] == m)
         if h is not None and g is not None:
+            ratio[m] = h / g
             per_map.append(f"{m.upper()}: mean gain HGST {h:.3g} vs LGLT {g:.3g} ({h / g:.2f}x)")
+    verdict = _most(k, n) if hgst and lglt else "n/a"
+    if verdict == "yes" and len(ratio) == 2 and ratio["ff"] <= ratio["fb"]:
+        verdict = "partly"          # higher, but not especially with FF
     out.append(Finding("HGST subjects chose higher mapping gains than LGLT subjects, especially with FF",
-                       "subjects 3 and 7 (sec. V-B, Fig. 8)", _most(k, n) if hgst and lglt else "n/a",
+                       "subjects 3 and 7 (sec. V-B, Fig. 8)", verdict,
                        f"every HGST gain above every LGLT gain in {k} of {n} combinations; " + "; ".join(per_map)))
 
     # 4: HGST tilted less.
@@ -388,7 +393,9 @@ def findings(combos: Sequence[CombinationRow]) -> list[Finding]:
     out.append(Finding("The HGST subjects were the best performers (shortest normalised completion times)",
                        "subjects 3 and 7 the two best in 5 of 8 combinations (sec. V-B)",
                        "n/a" if n == 0 else "yes" if 2 * k >= n else "no",
-                       f"the HGST subjects were the {len(hgst)} best in {k} of {n} combinations"))
+                       f"the HGST subject{'s' if len(hgst) > 1 else ''} "
+                       f"({', '.join(f'S{s}' for s in hgst)}) had the {len(hgst)} shortest normalised "
+                       f"time{'s' if len(hgst) > 1 else ''} in {k} of {n} combinations"))
 
     # 8: FB gains higher in the velocity test than in the position test, for all subjects.
     pairs8 = [(s, sec, value(s, sec, "fb", "velocity", "gain"), value(s, sec, "fb", "position", "gain"))
@@ -438,7 +445,7 @@ def findings(combos: Sequence[CombinationRow]) -> list[Finding]:
           if c.mapping == "fb" and c.slow_cop_reversal_rate_mean is not None]
     rho = _spearman([g for g, _ in fb], [r for _, r in fb])
     out.append(Finding("Under FB the CoP oscillation's frequency grows with the mapping gain",
-                       "sec. V-C", "n/a" if rho is None else "yes" if rho > 0 else "no",
+                       "sec. V-C", "n/a" if rho is None else "yes" if rho >= 0.5 else "partly" if rho > 0 else "no",
                        f"Spearman rank correlation of gain and slow reversal rate over {len(fb)} FB combinations: "
                        f"{_f(rho)}"))
 
@@ -470,7 +477,10 @@ def _subject_colors(subjects: Sequence[int]) -> dict[int, Any]:
 
 
 def _grouped(ax: Any, combos: Sequence[CombinationRow], attr: str, *, err: str | None = None,
-             scale: float = 1.0, log: bool = False) -> None:
+             scale: float = 1.0, markers: bool = False) -> None:
+    """One group per combination, one bar (or marker, on a log axis) per subject; HGST hatched or square."""
+    from matplotlib.ticker import ScalarFormatter
+
     cells = _cells(combos)
     subjects = sorted({c.subject for c in combos})
     by = {c.combination: c for c in combos}
@@ -486,12 +496,27 @@ def _grouped(ax: Any, combos: Sequence[CombinationRow], attr: str, *, err: str |
             ys.append(getattr(c, attr) * scale)
             es.append((getattr(c, err) or 0.0) * scale if err else 0.0)
         style = next(c.style for c in combos if c.subject == s).upper()
-        ax.bar(xs, ys, width, yerr=es if err else None, color=colors[s], label=f"S{s} ({style})",
-               hatch="//" if style == "HGST" else None, edgecolor="black", linewidth=0.4, capsize=2)
+        label = f"S{s} ({style})"
+        if markers:
+            ax.plot(xs, ys, "s" if style == "HGST" else "o", color=colors[s], label=label, ms=7,
+                    markeredgecolor="black", markeredgewidth=0.5, linestyle="none")
+        else:
+            ax.bar(xs, ys, width, yerr=es if err else None, color=colors[s], label=label,
+                   hatch="//" if style == "HGST" else None, edgecolor="black", linewidth=0.4, capsize=2)
     ax.set_xticks(range(len(cells)), [_cell_label(c) for c in cells], fontsize=8)
-    if log:
+    ax.set_xlim(-0.5, len(cells) - 0.5)
+    if markers:
         ax.set_yscale("log")
-    ax.grid(axis="y", alpha=0.3)
+        ax.yaxis.set_major_formatter(ScalarFormatter())
+        ax.yaxis.set_minor_formatter(ScalarFormatter())
+        ax.tick_params(axis="y", which="minor", labelsize=7)
+        for i in range(1, len(cells)):
+            ax.axvline(i - 0.5, color="0.85", linewidth=0.8)
+    ax.grid(axis="y", which="both" if markers else "major", alpha=0.3)
+
+
+def _legend(ax: Any) -> None:
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
 
 
 def _save(fig: Any, path: Path) -> None:
@@ -549,44 +574,47 @@ def write_figures(rows: Sequence[TrialRow], combos: Sequence[CombinationRow], ou
     files["7a"] = "fig7a_completion_time.png"
 
     # (b) normalised completion time and deviation.
-    fig, axes = plt.subplots(2, 1, figsize=(max(6.0, 1.2 * len(cells) + 2), 6.5), sharex=True)
+    fig, axes = plt.subplots(2, 1, figsize=(max(6.0, 1.2 * len(cells) + 3), 6.5), sharex=True)
     _grouped(axes[0], combos, "normalized_completion_time")
     axes[0].set_ylabel("normalised completion\ntime (s)")
     _grouped(axes[1], combos, "deviation")
     axes[1].set_ylabel("deviation (s)")
-    axes[0].legend(fontsize=7, ncol=min(len(subjects), 7), loc="upper left")
+    _legend(axes[0])
     fig.suptitle("Normalised completion time (fit at 4 m / 3 m/s) and deviation (cf. Fig. 7b)")
     fig.tight_layout()
     _save(fig, out / "fig7b_normalized.png")
     plt.close(fig)
     files["7b"] = "fig7b_normalized.png"
 
-    # (c) max tilt, (d) max normalised LISA force, (8) gains.
-    for name, attr, err, scale, ylabel, title, log in (
+    # (c) max tilt, (d) max normalised LISA force.
+    for name, attr, err, scale, ylabel, title, filename in (
             ("7c", "max_tilt_mean", "max_tilt_std", 1.0, "max human tilt (deg)",
-             "Per-trial max human tilt, mean and std (cf. Fig. 7c)", False),
+             "Per-trial max human tilt, mean and std (cf. Fig. 7c)", "fig7c_tilt.png"),
             ("7d", "max_force_mean", None, 100.0, "max LISA force (% body weight)",
-             "Mean per-trial max normalised LISA force (cf. Fig. 7d)", False),
-            ("8", "gain", None, 1.0, "gain chosen in practice", "Mapping gains chosen by every subject (cf. Fig. 8)",
-             True)):
-        if name == "8":
-            maps = [m for m in ("fb", "ff") if any(c.mapping == m for c in combos)]
-            fig, axs = plt.subplots(1, len(maps), figsize=(5.5 * len(maps), 4.2), squeeze=False)
-            for ax, m in zip(axs[0], maps):
-                _grouped(ax, [c for c in combos if c.mapping == m], attr, log=True)
-                ax.set_ylabel(f"K_{m.upper()}" + (" ((m/s)/m)" if m == "fb" else ""))
-            axs[0][0].legend(fontsize=7, ncol=2)
-        else:
-            fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(cells) + 2), 4.2))
-            _grouped(ax, combos, attr, err=err, scale=scale, log=log)
-            ax.set_ylabel(ylabel)
-            ax.legend(fontsize=7, ncol=min(len(subjects), 7), loc="upper left")
+             "Mean per-trial max normalised LISA force (cf. Fig. 7d)", "fig7d_force.png")):
+        fig, ax = plt.subplots(figsize=(max(6.0, 1.2 * len(cells) + 3), 4.2))
+        _grouped(ax, combos, attr, err=err, scale=scale)
+        ax.set_ylabel(ylabel)
+        _legend(ax)
         fig.suptitle(title)
         fig.tight_layout()
-        filename = {"7c": "fig7c_tilt.png", "7d": "fig7d_force.png", "8": "fig8_gains.png"}[name]
         _save(fig, out / filename)
         plt.close(fig)
         files[name] = filename
+
+    # (8) the gains chosen in practice, one panel per mapping.
+    maps = [m for m in ("fb", "ff") if any(c.mapping == m for c in combos)]
+    fig, axs = plt.subplots(1, len(maps), figsize=(4.5 * len(maps) + 1.5, 4.2), squeeze=False)
+    for ax, m in zip(axs[0], maps):
+        _grouped(ax, [c for c in combos if c.mapping == m], "gain", markers=True)
+        ax.set_ylabel(f"K_{m.upper()}" + (" ((m/s)/m)" if m == "fb" else ""))
+        ax.set_title(f"{m.upper()} mapping", fontsize=9)
+    _legend(axs[0][-1])
+    fig.suptitle("Mapping gains chosen in practice by every subject (cf. Fig. 8)")
+    fig.tight_layout()
+    _save(fig, out / "fig8_gains.png")
+    plt.close(fig)
+    files["8"] = "fig8_gains.png"
     return files
 
 
@@ -669,7 +697,9 @@ def write_report(study: "Study", rows: Sequence[TrialRow], combos: Sequence[Comb
     parts.append(_md_table(["#", "finding (paper)", "where in the paper", "shown here?", "numbers"],
                            [(i, f.claim, f.paper, f.verdict, f.numbers) for i, f in enumerate(found, 1)]))
     parts.append("\n'yes' needs the finding in more than half of the comparisons it names (all of them where the "
-                 "paper says all); 'partly' is a weaker form of it; 'n/a': the study has no data for it.\n")
+                 "paper says all; a rank correlation of at least 0.5); 'partly' is a weaker form of it (most but not "
+                 "all; the means in the right order; a positive correlation below 0.5); 'n/a': the study has no "
+                 "data for it.\n")
     if failed:
         parts.append("## Trials not completed\n")
         parts.append(_md_table(["trial", "outcome", "gain", "target"],

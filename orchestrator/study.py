@@ -26,16 +26,13 @@ from __future__ import annotations
 
 import argparse
 import concurrent.futures as cf
-import hashlib
 import json
 import math
 import multiprocessing
 import os
-import socket
 import sys
 import tempfile
 import time
-import uuid
 from collections import deque
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -51,6 +48,7 @@ from fmus.models.pilot import STYLE_FIELDS, STYLES
 from .component import TeleopError
 from .scenario import ScenarioError, TargetModel, _expected, load_scenario
 from .structure import Problem
+from .study_trial import Combination, TrialSpec, _materialise, code_digest, execute_trial
 from .yamlfile import YamlSyntaxError, load_located
 
 Section = Literal["off", "on"]
@@ -162,43 +160,6 @@ class Subject:
     parameters: dict[str, Any]
     pilot: dict[str, float]
     note: str = ""
-
-
-@dataclass(frozen=True)
-class Combination:
-    """One testing combination of one subject, in the paper's terms."""
-
-    subject: int
-    section: str
-    mapping: str
-    test: str
-
-    @property
-    def key(self) -> str:
-        return f"s{self.subject}-lisa-{self.section}-{self.mapping}-{self.test}"
-
-
-@dataclass(frozen=True)
-class TrialSpec:
-    """Everything a worker needs to run one trial: plain data, no paths of this machine."""
-
-    key: str
-    combination: Combination
-    style: str
-    phase: str
-    gain: float
-    index: int
-    seed: int
-    files: tuple[tuple[str, str], ...]     # (path relative to a root, text): the scenario chain
-    scenario_rel: str                      # where the trial's own scenario goes, relative to that root
-    text: str                              # the trial's scenario (YAML)
-
-    @property
-    def digest(self) -> str:
-        h = hashlib.sha256()
-        for rel, text in (*self.files, (self.scenario_rel, self.text)):
-            h.update(rel.encode() + b"\0" + text.encode() + b"\0")
-        return h.hexdigest()
 
 
 @dataclass
@@ -389,44 +350,6 @@ def _targets(targets: dict[str, Any]) -> dict[str, Any]:
     return {t: v if isinstance(v, str) else v.model_dump(exclude_none=True) for t, v in targets.items()}
 
 
-# --- one trial, on whichever worker ------------------------------------------------------------
-def _materialise(spec: TrialSpec, root: Path) -> Path:
-    for rel, text in spec.files:
-        (root / rel).parent.mkdir(parents=True, exist_ok=True)
-        (root / rel).write_text(text, encoding="utf-8")
-    path = root / spec.scenario_rel
-    path.write_text(spec.text, encoding="utf-8")
-    return path
-
-
-def execute_trial(spec: TrialSpec) -> dict[str, Any]:
-    """Run one trial of a study; returns its record. Module-level, state-free: any worker can run it."""
-    from .metrics import (ROBOT_COP_COLUMN, ROBOT_V_COLUMN, ROBOT_X_COLUMN, SATURATED_COLUMN, saturated_share,
-                          slow_cop_reversal_rate)
-    from .run import run_trial
-
-    started = time.time()
-    with tempfile.TemporaryDirectory(prefix="teleop-trial-") as tmp:
-        scenario = load_scenario(_materialise(spec, Path(tmp)))
-        trial = run_trial(scenario, None, plot=False)
-    summary = trial.summary
-    summary["resolved_scenario"]["file"] = spec.scenario_rel
-    rec, task = trial.recorder, scenario.structure.components.get("task")
-    start = scenario.structure.start_time + (float(task.parameters.get("countdown", 3.0)) if task else 0.0)
-    cols = {n: rec.column(n) for n in (SATURATED_COLUMN, ROBOT_X_COLUMN, ROBOT_COP_COLUMN, ROBOT_V_COLUMN)
-            if n in rec.names}
-    trace_metrics = {
-        "cop_saturated_share": saturated_share(rec.times, cols[SATURATED_COLUMN], start)
-        if SATURATED_COLUMN in cols else None,
-        "slow_cop_reversal_rate": slow_cop_reversal_rate(rec.times, cols[ROBOT_X_COLUMN], cols[ROBOT_COP_COLUMN],
-                                                         cols[ROBOT_V_COLUMN], start)
-        if len(cols) == 4 else None,
-    }
-    return {"key": spec.key, "spec_sha256": spec.digest, "summary": summary, "trace_metrics": trace_metrics,
-            "execution": {"host": socket.gethostname(), "pid": os.getpid(), "started": started,
-                          "finished": time.time(), "nonce": uuid.uuid4().hex}}
-
-
 # --- gain choice ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class CandidateScore:
@@ -491,7 +414,7 @@ class _Store:
         self.out = out
         self.trials = out / "trials"
         self.trials.mkdir(parents=True, exist_ok=True)
-        self._journal = open(out / "journal.jsonl", "a", encoding="utf-8")
+        self._journal: Any = None           # opened at the first event: a study refused writes nothing
 
     def load(self) -> dict[str, dict[str, Any]]:
         records = {}
@@ -509,11 +432,14 @@ class _Store:
         write_json(self.trials / f"{record['key']}.json", record)
 
     def log(self, event: str, **data: Any) -> None:
+        if self._journal is None:
+            self._journal = open(self.out / "journal.jsonl", "a", encoding="utf-8")
         self._journal.write(json.dumps({"event": event, "time": time.time(), **data}) + "\n")
         self._journal.flush()
 
     def close(self) -> None:
-        self._journal.close()
+        if self._journal is not None:
+            self._journal.close()
 
 
 def read_journal(out: Path) -> list[dict[str, Any]]:
@@ -538,15 +464,20 @@ def expected_fmus() -> dict[str, str]:
     return {name: file_sha256(p) for name, p in ensure_fmus().items()}
 
 
-def _check_fmus(study: Study, spec: TrialSpec, record: dict[str, Any], expected: dict[str, str]) -> str | None:
+def _check_builds(study: Study, spec: TrialSpec, record: dict[str, Any], expected: dict[str, str]) -> str | None:
+    """Why a record was not made by this machine's FMU builds and trial code, or None if it was."""
+    ex = record.get("execution", {})
+    where = f"(host {ex.get('host')}, pid {ex.get('pid')})"
     for comp, ref in study.refs[spec.combination].items():
         got = record["summary"]["fmus"].get(comp)
         if got != expected[ref]:
-            ex = record.get("execution", {})
-            return (f"trial {spec.key} ran component '{comp}' on FMU {ref} with sha256 {str(got)[:16]}... "
-                    f"(host {ex.get('host')}, pid {ex.get('pid')}), but this machine's build is "
-                    f"{expected[ref][:16]}...; the worker runs other teleop-cosim sources: install the same "
-                    "version there")
+            return (f"trial {spec.key} ran component '{comp}' on FMU {ref} with sha256 {str(got)[:16]}... {where}, "
+                    f"but this machine's build is {expected[ref][:16]}...; the worker runs other teleop-cosim "
+                    "sources: install the same version there")
+    if record.get("code_sha256") != code_digest():
+        return (f"trial {spec.key} was run by other teleop-cosim trial code {where} (sha256 "
+                f"{str(record.get('code_sha256'))[:16]}..., here {code_digest()[:16]}...): install the same "
+                "version there")
     return None
 
 
@@ -596,8 +527,8 @@ def run_study(study: Study, out: Path, *, workers: int | None = None, scheduler:
             problems.append(Problem(str(store.trials / f"{key}.json"),
                                     "not a trial of this study as it now stands" if spec is None else
                                     "this trial's scenario has changed since it ran"))
-        elif (msg := _check_fmus(study, spec, record, expected)) is not None:
-            problems.append(Problem(str(store.trials / f"{key}.json"), "built with other FMUs: " + msg))
+        elif (msg := _check_builds(study, spec, record, expected)) is not None:
+            problems.append(Problem(str(store.trials / f"{key}.json"), "made by other FMUs or code: " + msg))
     if problems:
         shown = problems[:5] + ([Problem("", f"... and {len(problems) - 5} more")] if len(problems) > 5 else [])
         raise StudyError(shown + [Problem("", f"{out} holds results of another study: give another --out, "
@@ -616,7 +547,9 @@ def run_study(study: Study, out: Path, *, workers: int | None = None, scheduler:
     in_flight: dict[cf.Future, TrialSpec] = {}
     try:
         while queue or in_flight:
-            while queue and len(in_flight) < capacity():
+            room = capacity() - len(in_flight)
+            while queue and room > 0:
+                room -= 1
                 spec = queue.popleft()
                 in_flight[executor.submit(execute_trial, spec)] = spec
                 store.log("submitted", key=spec.key)
@@ -628,7 +561,7 @@ def run_study(study: Study, out: Path, *, workers: int | None = None, scheduler:
                 except Exception as e:  # noqa: BLE001 - any worker failure stops the study, with its trial
                     raise StudyRunError(f"trial {spec.key} failed on its worker: {type(e).__name__}: {e}; "
                                         f"{len(records)} trials are stored in {out}: run again to resume") from e
-                msg = _check_fmus(study, spec, record, expected)
+                msg = _check_builds(study, spec, record, expected)
                 if msg is not None:
                     raise StudyRunError(msg)
                 store.save(record)
