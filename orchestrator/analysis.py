@@ -508,8 +508,6 @@ def _grouped(ax: Any, combos: Sequence[CombinationRow], attr: str, *, err: str |
     if markers:
         ax.set_yscale("log")
         ax.yaxis.set_major_formatter(ScalarFormatter())
-        ax.yaxis.set_minor_formatter(ScalarFormatter())
-        ax.tick_params(axis="y", which="minor", labelsize=7)
         for i in range(1, len(cells)):
             ax.axvline(i - 0.5, color="0.85", linewidth=0.8)
     ax.grid(axis="y", which="both" if markers else "major", alpha=0.3)
@@ -567,6 +565,9 @@ def write_figures(rows: Sequence[TrialRow], combos: Sequence[CombinationRow], ou
                 ax.set_ylabel(f"S{s} ({c.style.upper()})\ntime (s)", fontsize=8)
             if i == len(subjects) - 1:
                 ax.set_xlabel(f"target {'position (m)' if cell[2] == 'position' else 'velocity (m/s)'}", fontsize=8)
+    times = [r.completion_time for r in rows if r.phase == "test" and r.completion_time is not None]
+    if times:    # the points decide the scale; a steep fit line is clipped rather than squashing them
+        axes[0][0].set_ylim(0.0, 1.1 * max(times))
     fig.suptitle("Completion time vs target, best-fit line and its slope (cf. paper Fig. 7a)")
     fig.tight_layout()
     _save(fig, out / "fig7a_completion_time.png")
@@ -607,6 +608,9 @@ def write_figures(rows: Sequence[TrialRow], combos: Sequence[CombinationRow], ou
     fig, axs = plt.subplots(1, len(maps), figsize=(4.5 * len(maps) + 1.5, 4.2), squeeze=False)
     for ax, m in zip(axs[0], maps):
         _grouped(ax, [c for c in combos if c.mapping == m], "gain", markers=True)
+        tried = sorted({r.gain for r in rows if r.mapping == m})      # the candidates and what was chosen
+        ax.set_yticks(tried, [f"{g:g}" for g in tried])
+        ax.set_yticks([], minor=True)
         ax.set_ylabel(f"K_{m.upper()}" + (" ((m/s)/m)" if m == "fb" else ""))
         ax.set_title(f"{m.upper()} mapping", fontsize=9)
     _legend(axs[0][-1])
