@@ -83,14 +83,24 @@ def trial_row(spec: "TrialSpec", record: dict[str, Any]) -> TrialRow:
 
 
 @dataclass(frozen=True)
-class CombinationRow:
-    """One line of combinations.csv."""
+class _Combination:
+    """The columns that name a subject's combination, first in combinations.csv and practice.csv."""
 
     subject: int
     style: str
     section: str
     mapping: str
     test: str
+
+    @property
+    def combination(self) -> tuple[int, str, str, str]:
+        return self.subject, self.section, self.mapping, self.test
+
+
+@dataclass(frozen=True)
+class CombinationRow(_Combination):
+    """One line of combinations.csv."""
+
     gain: float
     gain_comfortable: bool | None
     trials: int
@@ -105,10 +115,6 @@ class CombinationRow:
     max_force_mean: float | None
     cop_saturated_share_mean: float | None
     slow_cop_reversal_rate_mean: float | None
-
-    @property
-    def combination(self) -> tuple[int, str, str, str]:
-        return self.subject, self.section, self.mapping, self.test
 
 
 def _text(value: Any) -> str:
@@ -199,14 +205,9 @@ def combination_table(rows: Sequence[TrialRow],
 
 
 @dataclass(frozen=True)
-class PracticeRow:
+class PracticeRow(_Combination):
     """One line of practice.csv: how one candidate gain did in practice, and whether it was kept."""
 
-    subject: int
-    style: str
-    section: str
-    mapping: str
-    test: str
     gain: float
     trials: int
     completed: int
@@ -341,14 +342,22 @@ def findings(combos: Sequence[CombinationRow]) -> list[Finding]:
                        f"every HGST mean max tilt below every LGLT one in {k} of {n} combinations; "
                        f"mean max tilt (deg): {means}"))
 
+    def on_minus_off(attr: str) -> dict[int, float]:
+        """Per subject, the mean over mappings and tests of ``attr`` with LISA on minus off."""
+        means = {}
+        for s in subjects:
+            d = [on - off for m in ("fb", "ff") for t in ("position", "velocity")
+                 if (on := value(s, "on", m, t, attr)) is not None and (off := value(s, "off", m, t, attr)) is not None]
+            if d:
+                means[s] = math.fsum(d) / len(d)
+        return means
+
+    def per_subject(values: dict[int, float]) -> str:
+        return (", ".join(f"S{s} ({style[s].upper()}) {values[s]:+.2f}" for s in subjects if s in values)
+                or "no subject ran both sections")
+
     # 5: LGLT tilted more with LISA on; HGST did not.
-    deltas = {}
-    for s in subjects:
-        d = [value(s, "on", m, t, "max_tilt_mean") - value(s, "off", m, t, "max_tilt_mean")
-             for m in ("fb", "ff") for t in ("position", "velocity")
-             if value(s, "on", m, t, "max_tilt_mean") is not None and value(s, "off", m, t, "max_tilt_mean") is not None]
-        if d:
-            deltas[s] = math.fsum(d) / len(d)
+    deltas = on_minus_off("max_tilt_mean")
     hd, gd = [deltas[s] for s in hgst if s in deltas], [deltas[s] for s in lglt if s in deltas]
     if hd and gd:
         lglt_more = sum(1 for d in gd if d > 0)
@@ -358,19 +367,10 @@ def findings(combos: Sequence[CombinationRow]) -> list[Finding]:
         verdict = "n/a"
     out.append(Finding("LGLT subjects tilted more with LISA on than off; HGST subjects did not",
                        "sec. V-B, Fig. 7c", verdict,
-                       "mean change of max tilt, on - off (deg): " +
-                       (", ".join(f"S{s} ({style[s].upper()}) {deltas[s]:+.2f}" for s in subjects if s in deltas)
-                        or "no subject ran both sections")))
+                       "mean change of max tilt, on - off (deg): " + per_subject(deltas)))
 
     # 6: force feedback benefited HGST little.
-    benefit = {}
-    for s in subjects:
-        d = [value(s, "off", m, t, "normalized_completion_time") - value(s, "on", m, t, "normalized_completion_time")
-             for m in ("fb", "ff") for t in ("position", "velocity")
-             if value(s, "on", m, t, "normalized_completion_time") is not None
-             and value(s, "off", m, t, "normalized_completion_time") is not None]
-        if d:
-            benefit[s] = math.fsum(d) / len(d)
+    benefit = {s: -d for s, d in on_minus_off("normalized_completion_time").items()}
     hb, gb = [benefit[s] for s in hgst if s in benefit], [benefit[s] for s in lglt if s in benefit]
     if hb and gb:
         hm, gm = _mean(abs(b) for b in hb), _mean(gb)
@@ -379,9 +379,7 @@ def findings(combos: Sequence[CombinationRow]) -> list[Finding]:
         verdict = "n/a"
     out.append(Finding("The force feedback benefited HGST subjects little (LGLT subjects gained more)",
                        "subjects 3 and 7 (sec. V-B)", verdict,
-                       "mean gain in normalised completion time from LISA on, off - on (s): " +
-                       (", ".join(f"S{s} ({style[s].upper()}) {benefit[s]:+.2f}" for s in subjects if s in benefit)
-                        or "no subject ran both sections")))
+                       "mean gain in normalised completion time from LISA on, off - on (s): " + per_subject(benefit)))
 
     # 7: HGST subjects the best performers in most combinations.
     k = n = 0

@@ -70,9 +70,14 @@ GAIN_RULE = (
 class StudyError(TeleopError):
     """A study file is wrong, or a result folder holds results of another study; nothing runs."""
 
+    SHOWN = 8
+
     def __init__(self, problems: list[Problem]) -> None:
         self.problems = problems
-        lines = "\n".join(f"  {p}" for p in problems)
+        shown = problems if len(problems) <= self.SHOWN else [
+            *problems[:self.SHOWN - 2], Problem("", f"... and {len(problems) - self.SHOWN + 1} more like these"),
+            problems[-1]]
+        lines = "\n".join(f"  {p}" for p in shown)
         super().__init__(f"{len(problems)} problem{'s' if len(problems) != 1 else ''} in the study:\n{lines}")
 
 
@@ -476,8 +481,8 @@ def _check_builds(study: Study, spec: TrialSpec, record: dict[str, Any], expecte
                     "sources: install the same version there")
     if record.get("code_sha256") != code_digest():
         return (f"trial {spec.key} was run by other teleop-cosim trial code {where} (sha256 "
-                f"{str(record.get('code_sha256'))[:16]}..., here {code_digest()[:16]}...): install the same "
-                "version there")
+                f"{(record.get('code_sha256') or 'not recorded')[:16]}..., here {code_digest()[:16]}...): install "
+                "the same version there")
     return None
 
 
@@ -530,9 +535,8 @@ def run_study(study: Study, out: Path, *, workers: int | None = None, scheduler:
         elif (msg := _check_builds(study, spec, record, expected)) is not None:
             problems.append(Problem(str(store.trials / f"{key}.json"), "made by other FMUs or code: " + msg))
     if problems:
-        shown = problems[:5] + ([Problem("", f"... and {len(problems) - 5} more")] if len(problems) > 5 else [])
-        raise StudyError(shown + [Problem("", f"{out} holds results of another study: give another --out, "
-                                              f"or delete {store.trials} to start over")])
+        raise StudyError(problems + [Problem("", f"{out} holds results of another study: give another --out, "
+                                                 f"or delete {store.trials} to start over")])
 
     records = dict(stored)
     order = {c: i for i, c in enumerate(study.combinations)}
