@@ -20,7 +20,7 @@ Execution: serially in this process (``workers=1``), a process pool over the
 cores (default), or a Dask distributed cluster (``scheduler=ADDRESS``). Trials
 are sent as plain data: the scenario texts travel with them, so workers need
 the same teleop-cosim installed and nothing else; every result's FMU sha256s
-are checked against this machine's builds.
+and the digest of the code that ran it are checked against this machine's.
 """
 from __future__ import annotations
 
