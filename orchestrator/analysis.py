@@ -675,6 +675,14 @@ def write_report(study: "Study", rows: Sequence[TrialRow], combos: Sequence[Comb
                              *[("-" if (c := by.get((s, *cell))) is None else
                                 f"{c.gain:g}" + ("" if c.gain_comfortable in (None, True) else " (no comfortable gain)"))
                                for cell in cells]) for s in subjects]))
+    edge = [c for c in combos if study.practice_gains.get(c.mapping)
+            and c.gain in (min(study.practice_gains[c.mapping]), max(study.practice_gains[c.mapping]))]
+    if edge:
+        parts.append(f"\n{len(edge)} of {len(combos)} chosen gains are an end of the candidate grid ("
+                     + ", ".join(f"{n} at {m.upper()} {g:g}" for (m, g), n in sorted(
+                         {(c.mapping, c.gain): sum(1 for d in edge if (d.mapping, d.gain) == (c.mapping, c.gain))
+                          for c in edge}.items()))
+                     + "): for those the subject's best gain may lie beyond the grid.")
     parts.append("\nEvery candidate's practice result is in `practice.csv`.\n")
     parts.append("## Completion time (cf. Fig. 7a, 7b)\n")
     for key, text in (("7a", "completion time"), ("7b", "normalised completion time and deviation")):
@@ -704,10 +712,14 @@ def write_report(study: "Study", rows: Sequence[TrialRow], combos: Sequence[Comb
                  "data for it.\n")
     if failed:
         parts.append("## Trials not completed\n")
-        parts.append(_md_table(["trial", "outcome", "gain", "target"],
-                               [(r.trial, r.outcome, f"{r.gain:g}",
-                                 f"{r.target_distance:.2f} m" + ("" if r.target_speed is None
-                                                                 else f", {r.target_speed:.2f} m/s")) for r in failed]))
+        groups: dict[tuple[str, str, float, str], list[TrialRow]] = {}
+        for r in failed:
+            groups.setdefault((f"S{r.subject}, LISA {r.section}, {r.mapping.upper()} {r.test}", r.phase, r.gain,
+                               r.outcome), []).append(r)
+        parts.append(f"{len(failed)} trials ({sum(1 for r in failed if r.phase == 'practice')} in practice, "
+                     f"{sum(1 for r in failed if r.phase == 'test')} measured); every one is in trials.csv.\n")
+        parts.append(_md_table(["combination", "phase", "gain", "outcome", "trials"],
+                               [(*k[:2], f"{k[2]:g}", k[3], len(v)) for k, v in groups.items()]))
         parts.append("")
     parts.append("## Files\n\n`trials.csv` (one row per trial, practice and measured), `combinations.csv` (per "
                  "subject and combination), `practice.csv` (every candidate gain), `trials/` (every trial's full "
