@@ -84,4 +84,6 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from orchestrator.cli import exit_now
+
+    exit_now(main())        # trials ran in this process: leave without pythonfmu's exit-time teardown

@@ -6,14 +6,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
+from .component import Component
 from .master import Master, Observer, Pacer, RunResult
 from .metrics import FORCE_COLUMN, TILT_COLUMN, max_normalized_force, max_tilt_deg
 from .observers import FinalValues, Recorder, StopConditions
+from .realtime import INTERRUPTED, live_setup
 from .registry import make_components
 from .results import package_versions, write_json, write_trace
 from .scenario import Scenario, with_seed_parameters
 
-OUTCOMES = ("completed", "timeout", "fell", "error")
+OUTCOMES = ("completed", "timeout", "fell", "error", INTERRUPTED)
 
 
 @dataclass
@@ -33,9 +35,8 @@ def _shared_or_param(scenario: Scenario, shared: str, component: str, param: str
     return default
 
 
-def run_trial(scenario: Scenario, out_dir: Path | None, *, plot: bool = True,
-              observers: Sequence[Observer] = (), pacer: Pacer | None = None) -> TrialResult:
-    """Run one scenario; write trace.csv, summary.json (and plot.png) into ``out_dir`` when given."""
+def prepare_components(scenario: Scenario) -> dict[str, Component]:
+    """The scenario's components, with every parameter a run sets resolved (seeds included)."""
     structure = scenario.structure
     components = make_components(structure.components)
     with_seed_parameters(structure, scenario.seed,
@@ -43,7 +44,15 @@ def run_trial(scenario: Scenario, out_dir: Path | None, *, plot: bool = True,
                           for n, c in components.items()})
     for name, spec in structure.components.items():
         scenario.resolved["components"][name]["parameters"] = dict(sorted(spec.parameters.items()))
+    return components
 
+
+def run_trial(scenario: Scenario, out_dir: Path | None, *, plot: bool = True,
+              observers: Sequence[Observer] = (), pacer: Pacer | None = None) -> TrialResult:
+    """Run one scenario; write trace.csv, summary.json (and plot.png) into ``out_dir`` when given."""
+    structure = scenario.structure
+    components = prepare_components(scenario)
+    pacer, observers = live_setup(structure, components, pacer, observers)
     recorder = Recorder(structure.record)
     stops = StopConditions(structure.stop)
     finals = FinalValues([(c, v) for c, v in [("task", "completion_time")] if c in components
@@ -51,6 +60,8 @@ def run_trial(scenario: Scenario, out_dir: Path | None, *, plot: bool = True,
     master = Master(structure, components, [recorder, stops, finals, *observers], pacer)
     recorder.prepare(master)
     result = master.run()
+    if pacer is not None and hasattr(pacer, "summary"):
+        result.extra.update(pacer.summary())
 
     human_height = _shared_or_param(scenario, "human_height", "human", "height", 1.0)
     human_mass = _shared_or_param(scenario, "human_mass", "human", "mass", 70.0)
@@ -89,7 +100,7 @@ def run_trial(scenario: Scenario, out_dir: Path | None, *, plot: bool = True,
         out_dir.mkdir(parents=True, exist_ok=True)
         write_trace(out_dir / "trace.csv", recorder)
         write_json(out_dir / "summary.json", summary)
-        if plot and recorder.times:
+        if plot and recorder.times and "robot.x" in recorder.names:   # the loop plot; rigs have none
             from .plots import plot_trial
 
             task = structure.components.get("task")

@@ -206,6 +206,9 @@ def load_scenario(path: str | Path, *, seed: int | None = None, overrides: list[
                   master: MasterKind | None = None) -> Scenario:
     """Load, merge and resolve a scenario file; raises ScenarioError listing every problem."""
     path = Path(path)
+    if path.suffix.lower() == ".ssp":   # an exported system: orchestrator.ssp reads it into the same Scenario
+        from .ssp import load_ssp
+        return load_ssp(path, seed=seed, overrides=overrides, master=master)
     problems: list[Problem] = []
     layers = _load_layers(path, problems)
     if problems:
@@ -226,11 +229,13 @@ def parse_override(text: str) -> tuple[str, Scalar]:
     """'comp.param=value' (value read as a YAML scalar) from the command line."""
     import yaml
 
+    from .yamlfile import load_scalar
+
     if "=" not in text:
         raise ScenarioError([Problem("--set", f"expected comp.param=value, got {text!r}")])
     key, raw = text.split("=", 1)
     try:
-        value = yaml.safe_load(raw)
+        value = load_scalar(raw)
     except yaml.YAMLError:
         value = raw
     if not isinstance(value, (bool, int, float, str)):

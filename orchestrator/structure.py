@@ -192,7 +192,7 @@ def check_structure(structure: SystemStructure, ports: dict[str, dict[str, PortS
         if sp is not None and dp is not None:
             if sp.type != dp.type:
                 problems.append(Problem(conn.where, f"{conn}: type mismatch, {sp.type} -> {dp.type}"))
-            if (sp.unit or "") != (dp.unit or ""):
+            if sp.unit and dp.unit and sp.unit != dp.unit:   # no unit declared: nothing to compare
                 problems.append(Problem(conn.where, f"{conn}: unit mismatch, '{sp.unit or '1'}' -> "
                                                     f"'{dp.unit or '1'}' (teleop does no unit conversion)"))
         key = (conn.dst, conn.dst_var)
@@ -207,7 +207,7 @@ def check_structure(structure: SystemStructure, ports: dict[str, dict[str, PortS
 
     for name, c in comps.items():
         for pname, p in ports.get(name, {}).items():
-            if p.causality == "input" and (name, pname) not in driven and pname not in c.inputs:
+            if p.causality == "input" and not p.optional and (name, pname) not in driven and pname not in c.inputs:
                 problems.append(Problem(c.where, f"input '{name}.{pname}' is not connected; connect it or "
                                                  f"give it a constant under components.{name}.inputs"))
 

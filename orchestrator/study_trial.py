@@ -19,8 +19,8 @@ from typing import Any
 
 from .scenario import load_scenario
 
-TRIAL_MODULES = ("component", "fmu_component", "master", "metrics", "observers", "registry", "results", "run",
-                 "scenario", "structure", "study_trial", "yamlfile")
+TRIAL_MODULES = ("component", "fmu_component", "master", "metrics", "observers", "realtime", "registry", "results",
+                 "run", "scenario", "structure", "study_trial", "yamlfile")
 """The orchestrator modules a trial's record depends on (the FMUs have their own sha256s)."""
 
 
