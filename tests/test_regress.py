@@ -180,3 +180,33 @@ def test_a_run_in_a_pool_worker_gives_the_cli_bytes(tmp_path):
     with ProcessPoolExecutor(max_workers=1, mp_context=get_context("spawn")) as pool:
         pool.submit(_worker_trial, str(SCENARIO), str(worker)).result()
     assert trace_of(cli) == trace_of(worker)
+
+
+def _trace_sha256(scenario: str) -> str:
+    """Run a scenario where this function is called; the sha256 of its trace.csv."""
+    import hashlib
+    import tempfile
+
+    from orchestrator.run import run_trial
+    from orchestrator.scenario import load_scenario
+
+    with tempfile.TemporaryDirectory() as tmp:
+        run_trial(load_scenario(scenario), Path(tmp) / "out", plot=False)
+        return hashlib.sha256((Path(tmp) / "out" / "trace.csv").read_bytes()).hexdigest()
+
+
+def test_a_run_in_a_dask_study_worker_gives_the_cli_bytes(tmp_path):
+    import hashlib
+
+    from distributed import Client
+
+    from orchestrator.cluster import loopback_cluster
+
+    cli = tmp_path / "cli"
+    assert teleop("run", str(SCENARIO), "--out", str(cli), "--no-plot").returncode == 0
+    here = str(Path(__file__).parent)          # so the worker can import this test module's function
+    with loopback_cluster(1, env={"PYTHONPATH": here}) as address, Client(address) as client:
+        remote = client.submit(_trace_sha256, str(SCENARIO), pure=False)
+        digest, worker_pid = remote.result(), client.run(os.getpid)
+    assert os.getpid() not in worker_pid.values()
+    assert digest == hashlib.sha256(trace_of(cli)).hexdigest()
