@@ -53,6 +53,16 @@ def emit(event: str, **fields: Any) -> None:
     print(json.dumps({"event": event, **fields}, default=str), flush=True)
 
 
+def session_slave(cls: type, device: str, parameters: dict[str, Any], step: float) -> Any:
+    """The device's physics for one session: the FMU's own slave class, set up with the parameters
+    the master sent that it knows (the rest are for the person or the other device)."""
+    slave = cls(instance_name=f"{device}-emulator")
+    configure(slave, {k: v for k, v in parameters.items() if k in slave.ports}, f"{device} session")
+    slave.build_model(step)
+    slave.publish()
+    return slave
+
+
 class TargetEmulator:
     """One device's side of the protocol, with its own 1 kHz clock."""
 
@@ -295,10 +305,7 @@ class LisaEmulator(TargetEmulator):
                 pass
 
     def open_session(self, parameters: dict[str, Any], step: float) -> list[float]:
-        self.lisa = Lisa(instance_name="lisa-emulator")
-        configure(self.lisa, {k: v for k, v in parameters.items() if k in self.lisa.ports}, "lisa session")
-        self.lisa.build_model(step)
-        self.lisa.publish()
+        self.lisa = session_slave(Lisa, "lisa", parameters, step)
         self.dt = step
         self.person = EmulatedPerson(step, eyes=self.eyes, **self.person_options)
         self.max_cmd_received = self.max_cmd_applied = 0.0
@@ -392,10 +399,7 @@ class ForceplateEmulator(TargetEmulator):
             self.body_ns = time.perf_counter_ns()
 
     def open_session(self, parameters: dict[str, Any], step: float) -> list[float]:
-        self.plate = Forceplate(instance_name="forceplate-emulator")
-        configure(self.plate, {k: v for k, v in parameters.items() if k in self.plate.ports}, "forceplate session")
-        self.plate.build_model(step)
-        self.plate.publish()
+        self.plate = session_slave(Forceplate, "forceplate", parameters, step)
         self.dt = step
         self.body_seq = -1
         return [0.0, *self.plate.model.cells]
