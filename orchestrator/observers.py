@@ -115,7 +115,8 @@ class Recorder:
 
 
 class StopConditions:
-    """Ends the run when a Boolean output becomes true (task done, human fell)."""
+    """Ends the run when a rule fires: a Boolean output becomes true (task done, human fell) or a Real
+    one crosses its threshold (the forceplate unloaded: the person has stepped off)."""
 
     def __init__(self, rules: list[StopRule]) -> None:
         self.rules = rules
@@ -131,10 +132,10 @@ class StopConditions:
 
     def observe(self, tick: int, time: float) -> str | None:
         for read, rules in self._checks:
-            values = read()
-            if any(values):
-                self.fired = next(r for r, v in zip(rules, values) if v)
-                return self.fired.outcome
+            for rule, value in zip(rules, read()):
+                if rule.fires(value) and time >= rule.after:
+                    self.fired = rule
+                    return rule.outcome
         return None
 
     def finish(self, outcome: str, tick: int, time: float) -> None:

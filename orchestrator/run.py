@@ -83,7 +83,7 @@ def run_trial(scenario: Scenario, out_dir: Path | None, *, plot: bool = True,
         "loop_seconds": result.loop_seconds,
         "real_time_factor": sim_time / result.loop_seconds if result.loop_seconds > 0 else None,
         "master": structure.master,
-        "stopped_by": stops.fired.component + "." + stops.fired.variable if stops.fired else None,
+        "stopped_by": str(stops.fired) if stops.fired else None,
         "error": None if result.error is None else {
             "component": result.error.component, "call": result.error.call, "time": result.error.time,
             "message": str(result.error)},

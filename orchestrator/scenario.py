@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Optional, Union
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, PositiveInt, ValidationError, field_validator, model_validator
 
 from fmus.models.mapping import FB, FF
 from fmus.models.noise import derive_seed
@@ -85,6 +85,15 @@ class SharedParameterModel(_Strict):
 class StopModel(_Strict):
     when: str
     outcome: str
+    below: Optional[float] = None      # a Real output: stop once it is below this
+    above: Optional[float] = None      # ... or above this
+    after: float = 0.0                 # s of simulation time before which the rule does not fire
+
+    @model_validator(mode="after")
+    def _one_threshold(self) -> "StopModel":
+        if self.below is not None and self.above is not None:
+            raise ValueError("give 'below' or 'above', not both (two rules stop on either)")
+        return self
 
 
 class TargetModel(_Strict):
@@ -424,7 +433,8 @@ def _resolve(path: Path, layers: list[_Layer], seed_override: int | None, overri
             problems.append(Problem(where.get("stop", ""), f"stop: {e}"))
             continue
         if comp in comps:
-            stop.append(StopRule(comp, var, rule.outcome, where.get("stop", "")))
+            stop.append(StopRule(comp, var, rule.outcome, where.get("stop", ""), rule.below, rule.above,
+                                 rule.after))
     if problems:
         _dedupe_raise(problems)
 

@@ -218,7 +218,10 @@ def _teleop_annotation(parent: Any, scenario: Scenario) -> None:
     etree.SubElement(t, _q(NS_TELEOP, "Order")).text = " ".join(s.order)
     etree.SubElement(t, _q(NS_TELEOP, "Record")).text = " ".join(f"{c}.{v}" for c, v in s.record)
     for rule in s.stop:
-        etree.SubElement(t, _q(NS_TELEOP, "Stop"), when=f"{rule.component}.{rule.variable}", outcome=rule.outcome)
+        bounds = {k: repr(v) for k, v in (("below", rule.below), ("above", rule.above),
+                                          ("after", rule.after or None)) if v is not None}
+        etree.SubElement(t, _q(NS_TELEOP, "Stop"), when=f"{rule.component}.{rule.variable}", outcome=rule.outcome,
+                         **bounds)
     for name in s.order:
         spec = s.components[name]
         derived = "seed" in spec.parameters and spec.parameters["seed"] == derive_seed(scenario.seed, name)
@@ -573,7 +576,9 @@ def _settings(r: _Reader, ssd: Any, found: _Found, step: float) -> _Settings:
         return _Settings(list(found.comps), list(found.outputs))
     out = _Settings((t.findtext(_q(NS_TELEOP, "Order")) or "").split(),
                     [split_variable(v) for v in (t.findtext(_q(NS_TELEOP, "Record")) or "").split()],
-                    [StopRule(*split_variable(s.get("when")), s.get("outcome"), r.where(s))
+                    [StopRule(*split_variable(s.get("when")), s.get("outcome"), r.where(s),
+                              *(float(s.get(k)) if s.get(k) is not None else None for k in ("below", "above")),
+                              float(s.get("after", 0.0)))
                      for s in t.iterfind(_q(NS_TELEOP, "Stop"))],
                     int(t.get("record_every", 5)), t.get("master", "gauss-seidel"), t.get("realtime") == "true",
                     int(t.get("seed", 0)), annotated=True,

@@ -73,12 +73,32 @@ class Connection:
 
 @dataclass(frozen=True)
 class StopRule:
-    """End the run with ``outcome`` as soon as Boolean ``variable`` is true."""
+    """End the run with ``outcome`` as soon as ``variable`` is true (a Boolean output) or, with a
+    threshold (a Real output), as soon as it is below ``below`` or above ``above``; from simulation
+    time ``after`` on (e.g. a plate that is empty until the person's first step is not a fall)."""
 
     component: str
     variable: str
     outcome: str
     where: str = ""
+    below: float | None = None
+    above: float | None = None
+    after: float = 0.0
+
+    @property
+    def threshold(self) -> bool:
+        return self.below is not None or self.above is not None
+
+    def fires(self, value: Any) -> bool:
+        if self.below is not None:
+            return value < self.below
+        if self.above is not None:
+            return value > self.above
+        return bool(value)
+
+    def __str__(self) -> str:
+        test = f" < {self.below!r}" if self.below is not None else f" > {self.above!r}" if self.above is not None else ""
+        return f"{self.component}.{self.variable}{test}"
 
 
 @dataclass
@@ -215,9 +235,15 @@ def check_structure(structure: SystemStructure, ports: dict[str, dict[str, PortS
         port(comp, var, structure.where.get("record", ""), "record")
     for rule in structure.stop:
         p = port(rule.component, rule.variable, rule.where, "stop condition")
-        if p is not None and p.type != "Boolean":
+        if p is None:
+            continue
+        if rule.threshold and p.type not in ("Real", "Integer"):
+            problems.append(Problem(rule.where, f"stop condition '{rule}': 'below'/'above' need a Real or "
+                                                f"Integer output, '{rule.component}.{rule.variable}' is {p.type}"))
+        elif not rule.threshold and p.type != "Boolean":
             problems.append(Problem(rule.where, f"stop condition '{rule.component}.{rule.variable}' must be a "
-                                                f"Boolean output, it is {p.type}"))
+                                                f"Boolean output, it is {p.type}; for a {p.type} give a "
+                                                f"threshold ('below: X' or 'above: X')"))
 
     if structure.step <= 0:
         problems.append(Problem(structure.where.get("step", ""), "step must be > 0 s"))

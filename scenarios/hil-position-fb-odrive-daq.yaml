@@ -13,3 +13,9 @@ components:
   forceplate:
     adapter: forceplate-daq
     options: {device: Dev1, channels: "ai0:5", rate: 7580.0, gains: [200.0, 200.0, 200.0, 200.0, 200.0, 200.0]}
+# With the person on the devices there is no human.fallen: a person who falls steps off the plate,
+# which then carries less than 100 N (F_z on the plate is negative under load). Not in the first
+# second, while the first load-cell readings come in.
+stop:
+  - {when: task.done, outcome: completed}
+  - {when: forceplate.fz, above: -100.0, after: 1.0, outcome: fell}

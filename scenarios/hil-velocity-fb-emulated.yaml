@@ -9,3 +9,9 @@ components:
   human: null
   lisa: {adapter: lisa-udp}
   forceplate: {adapter: forceplate-udp}
+# With the person on the devices there is no human.fallen: a person who falls steps off the plate,
+# which then carries less than 100 N (F_z on the plate is negative under load). Not in the first
+# second, while the first load-cell readings come in.
+stop:
+  - {when: task.done, outcome: completed}
+  - {when: forceplate.fz, above: -100.0, after: 1.0, outcome: fell}

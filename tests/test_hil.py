@@ -86,7 +86,8 @@ def lab(tmp_path):
     lisa_port, plate_port, body_port, feed_port, lisa_local, plate_local = free_udp_ports(6)
     started: list[Emulator] = []
 
-    def start(extra_yaml: str = "", lisa_extra: str = "", components_extra: str = "", base: Path = HIL) -> dict:
+    def start(extra_yaml: str = "", lisa_extra: str = "", components_extra: str = "", base: Path = HIL,
+              person: tuple[str, ...] = ()) -> dict:
         scenario = tmp_path / "hil.yaml"
         scenario.write_text(
             f"extends: {base}\n"
@@ -95,7 +96,7 @@ def lab(tmp_path):
             f"  forceplate: {{adapter: forceplate-udp, options: {{port: {plate_port}, local_port: {plate_local}}}}}\n"
             + components_extra + extra_yaml)
         started.append(Emulator("lisa", "--port", str(lisa_port), "--feed", f"127.0.0.1:{feed_port}",
-                                "--plate", f"127.0.0.1:{body_port}"))
+                                "--plate", f"127.0.0.1:{body_port}", *person))
         started.append(Emulator("forceplate", "--port", str(plate_port), "--body", f"127.0.0.1:{body_port}"))
         return {"scenario": scenario, "lisa": started[0], "forceplate": started[1], "feed": feed_port,
                 "ports": {"lisa": lisa_port, "forceplate": plate_port},
@@ -227,6 +228,22 @@ def test_an_emulator_killed_mid_trial_stops_the_run_within_20_ms(lab, tmp_path, 
     assert safe["reason"] == "the host commanded the safe state"
     if victim == "forceplate":
         assert survivor.wait_for("closed", 1)["final_force_cmd"] == 0.0
+
+
+def test_a_person_who_falls_off_the_devices_ends_the_trial_as_fell(lab, tmp_path):
+    """No human.fallen in HIL: the person is on the devices. Feet that support nothing ahead of the
+    ankle make the emulated person fall once they lean to drive; the plate then empties (no body
+    for 50 ms) and the scenario's step-off rule on forceplate.fz ends the run."""
+    env = lab(person=("--person-set", "human.toe=0.0"))
+    run = run_teleop(env["scenario"], tmp_path / "run", "--display-feed", f"127.0.0.1:{env['feed']}")
+    out, err = run.communicate(timeout=60)
+    assert run.returncode == 0, err
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary["outcome"] == "fell", summary["outcome"]
+    assert summary["stopped_by"] == "forceplate.fz > -100.0"
+    fallen = env["lisa"].wait_for("fallen", 1)
+    # The plate empties 50 ms after the last body packet; the rule is checked at 200 Hz.
+    assert 0.0 < summary["sim_time"] - fallen["tick"] * 1e-3 < 0.1, (summary["sim_time"], fallen)
 
 
 def test_ctrl_c_stops_cleanly_with_devices_safe_and_trace_kept(lab, tmp_path):

@@ -97,3 +97,20 @@ def test_a_run_that_reaches_its_stop_time_times_out(tmp_path):
     assert s["outcome"] == "timeout" and s["steps"] == 4000 and s["sim_time"] == pytest.approx(4.0)
     rows = (tmp_path / "out" / "trace.csv").read_text().splitlines()
     assert len(rows) == 1 + 801 and rows[-1].startswith("4.0,")
+
+
+def test_a_threshold_rule_stops_at_the_first_observation_past_it_and_not_before_its_time(tmp_path):
+    """Stop rules on a Real: 'above'/'below', checked at the 200 Hz observations, from 'after' on."""
+    path = tmp_path / "threshold.yaml"
+    path.write_text(f"extends: {SCENARIOS / 'position-fb-lisa-off.yaml'}\n"
+                    "stop:\n  - {when: robot.x, above: 1.0, outcome: completed}\n")
+    s = run_trial(load_scenario(path), tmp_path / "x", plot=False).summary
+    assert s["outcome"] == "completed" and s["stopped_by"] == "robot.x > 1.0"
+    header, *rows = (tmp_path / "x" / "trace.csv").read_text().splitlines()
+    x = [float(r.split(",")[header.split(",").index("robot.x")]) for r in rows]
+    assert x[-1] > 1.0 and max(x[:-1]) <= 1.0
+    # Always true (the robot starts at 0 > -1), but not before 2 s of simulated time.
+    path.write_text(f"extends: {SCENARIOS / 'position-fb-lisa-off.yaml'}\n"
+                    "stop:\n  - {when: robot.x, above: -1.0, after: 2.0, outcome: fell}\n")
+    s = run_trial(load_scenario(path), None, plot=False).summary
+    assert s["outcome"] == "fell" and s["sim_time"] == pytest.approx(2.0)

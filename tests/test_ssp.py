@@ -100,6 +100,18 @@ def test_the_same_system_comes_back(pfb_ssp: Path) -> None:
     assert back.seed == original.seed and back.experiment == original.experiment
 
 
+def test_threshold_stop_rules_come_back(tmp_path: Path) -> None:
+    path = tmp_path / "threshold.yaml"
+    path.write_text(f"extends: {PFB}\nstop:\n  - {{when: task.done, outcome: completed}}\n"
+                    "  - {when: forceplate.fz, above: -100.0, after: 1.0, outcome: fell}\n"
+                    "  - {when: robot.x, below: -0.5, outcome: fell}\n")
+    out = tmp_path / "threshold.ssp"
+    export_ssp(resolved(path), out)
+    fields = [(r.component, r.variable, r.outcome, r.below, r.above, r.after) for r in load_ssp(out).structure.stop]
+    assert fields == [("task", "done", "completed", None, None, 0.0), ("forceplate", "fz", "fell", None, -100.0, 1.0),
+                      ("robot", "x", "fell", -0.5, None, 0.0)]
+
+
 @pytest.mark.slow
 def test_teleop_run_ssp_gives_the_yaml_runs_trace(pfb_ssp: Path, tmp_path: Path) -> None:
     runs = {}
