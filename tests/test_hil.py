@@ -231,10 +231,10 @@ def test_an_emulator_killed_mid_trial_stops_the_run_within_20_ms(lab, tmp_path, 
 
 
 def test_a_person_who_falls_off_the_devices_ends_the_trial_as_fell(lab, tmp_path):
-    """No human.fallen in HIL: the person is on the devices. Feet that support nothing ahead of the
-    ankle make the emulated person fall once they lean to drive; the plate then empties (no body
-    for 50 ms) and the scenario's step-off rule on forceplate.fz ends the run."""
-    env = lab(person=("--person-set", "human.toe=0.0"))
+    """No human.fallen in HIL: the person is on the devices. Feet that reach only 1.5 cm ahead of
+    the CoM's start (toe 9 cm ahead of the ankle) make the emulated person fall once they lean to
+    drive; the plate then empties (no body for 50 ms) and the step-off rule on forceplate.fz ends it."""
+    env = lab(person=("--person-set", "human.toe=0.09"))
     run = run_teleop(env["scenario"], tmp_path / "run", "--display-feed", f"127.0.0.1:{env['feed']}")
     out, err = run.communicate(timeout=60)
     assert run.returncode == 0, err
