@@ -13,6 +13,7 @@ as the serial run's are. Target: speedup >= 1.8 on two cores.
     python bench/study_speed.py                                   # the whole paper study
     python bench/study_speed.py --subjects 1,3 --trials 2 --practice-trials 1   # a small size
     python bench/study_speed.py --workers 2 --pool                # also time the local process pool
+    python bench/study_speed.py --keep DIR --serial-seconds S     # Dask only, against an earlier serial run in DIR
 """
 from __future__ import annotations
 
@@ -41,7 +42,12 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=2, help="Dask worker processes (default 2)")
     parser.add_argument("--pool", action="store_true", help="also time the local process pool of --workers")
     parser.add_argument("--keep", type=Path, help="keep the result folders here (default: a temporary folder)")
+    parser.add_argument("--serial-seconds", type=float, metavar="S",
+                        help="do not run serially again: take S, the serial wall time an earlier run of this "
+                             "benchmark printed, and that run's trials.csv from --keep/serial")
     args = parser.parse_args()
+    if args.serial_seconds is not None and not (args.keep and (args.keep / "serial" / "trials.csv").exists()):
+        parser.error("--serial-seconds needs --keep DIR with the earlier run's DIR/serial/trials.csv")
 
     study = load_study(args.study).subset(
         [int(s) for s in args.subjects.split(",")] if args.subjects else None, args.trials, args.practice_trials)
@@ -66,7 +72,11 @@ def main() -> int:
                   f"worker{'s' if n > 1 else ''}  ({run.failures} not completed)", flush=True)
             return out
 
-        serial = timed("serial", workers=1)
+        if args.serial_seconds is None:
+            serial = timed("serial", workers=1)
+        else:
+            serial, times["serial"] = base / "serial", args.serial_seconds
+            print(f"serial   {args.serial_seconds:8.1f} s  (an earlier run, in {serial})", flush=True)
         if args.pool:
             timed("pool", workers=args.workers)
         with loopback_cluster(args.workers) as address:
