@@ -719,8 +719,7 @@ def write_report(study: "Study", rows: Sequence[TrialRow], combos: Sequence[Comb
         parts.append(f"{len(failed)} trials ({sum(1 for r in failed if r.phase == 'practice')} in practice, "
                      f"{sum(1 for r in failed if r.phase == 'test')} measured); every one is in trials.csv.\n")
         parts.append(_md_table(["combination", "phase", "gain", "outcome", "trials"],
-                               [(*k[:2], f"{k[2]:g}", k[3], len(v)) for k, v in groups.items()]))
-        parts.append("")
+                               [(*k[:2], f"{k[2]:g}", k[3], len(v)) for k, v in groups.items()]) + "\n")
     parts.append("## Files\n\n`trials.csv` (one row per trial, practice and measured), `combinations.csv` (per "
                  "subject and combination), `practice.csv` (every candidate gain), `trials/` (every trial's full "
                  "summary and where it ran), `journal.jsonl` (what ran when).\n")
