@@ -97,8 +97,11 @@ class StopRule:
         return bool(value)
 
     def __str__(self) -> str:
-        test = f" < {self.below!r}" if self.below is not None else f" > {self.above!r}" if self.above is not None else ""
-        return f"{self.component}.{self.variable}{test}"
+        if self.below is not None:
+            return f"{self.component}.{self.variable} < {self.below!r}"
+        if self.above is not None:
+            return f"{self.component}.{self.variable} > {self.above!r}"
+        return f"{self.component}.{self.variable}"
 
 
 @dataclass
