@@ -225,6 +225,10 @@ class FmuComponent(Component):
             if status:
                 check(status, "fmi2GetReal")
 
+        # A component with no inputs (outputs) has nothing to send (fetch).
+        push = push_inputs if n_in else _nothing
+        pull = pull_outputs if n_out else _nothing
+
         # All three FMI calls in one Python frame (this runs 7000 times a second). The step
         # size is the one given to setup(); the master passes it unchanged every time.
         if n_in and n_out:
@@ -241,16 +245,12 @@ class FmuComponent(Component):
                     check(status, "fmi2GetReal")
         else:
             def advance(time: float, step_size: float) -> None:
-                push_inputs()
+                push()
                 step(time, step_size)
-                pull_outputs()
+                pull()
 
         # Instance attributes shadow the class's methods: the master calls these directly.
-        if not n_in:
-            push_inputs = _nothing
-        if not n_out:
-            pull_outputs = _nothing
-        self.push_inputs, self.do_step, self.pull_outputs, self.advance = push_inputs, step, pull_outputs, advance
+        self.push_inputs, self.do_step, self.pull_outputs, self.advance = push, step, pull, advance
 
     def _check(self, status: int, call: str) -> None:
         if status >= FMI_FATAL:

@@ -6,7 +6,6 @@ time; the fixtures stop what they started.
 from __future__ import annotations
 
 import json
-import os
 import random
 import signal
 import socket
