@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from ..core.component import ComponentTerminated
-from .fmu_component import FMI3_TYPES, FmuComponent, _unpacked
+from .fmu_component import FMI3_TYPES, FmuComponent, _unpacked, typed_exchange
 
 _FMI3_OF = {ours: fmi3 for fmi3, ours in FMI3_TYPES.items()}
 _CTYPE3 = {"Real": c_double, "Integer": c_int32, "Boolean": c_bool, "String": c_char_p}
@@ -110,20 +110,10 @@ class Fmu3Component(FmuComponent):
         set_calls = [(fn, (vrs, size, values, size), call) for _, fn, vrs, values, size, call in sets]
         get_calls = [(fn, (vrs, size, values, size), call) for _, fn, vrs, values, size, call in gets]
 
-        def pull() -> None:
-            for fn, args, call in get_calls:
-                status = fn(c, *args)
-                if status:
-                    check(status, call)
-            for raw, kept, positions in copies:
-                for i in positions:
-                    kept[i] = raw[i]
+        push, pull = typed_exchange(c, set_calls, (), check), typed_exchange(c, get_calls, copies, check)
 
         def advance(time: float, step_size: float) -> None:
-            for fn, args, call in set_calls:
-                status = fn(c, *args)
-                if status:
-                    check(status, call)
+            push()
             t_arg.value = time
             if step_size != h_arg.value:
                 h_arg.value = step_size
@@ -134,12 +124,6 @@ class Fmu3Component(FmuComponent):
             if terminate.value:
                 raise ComponentTerminated(name, time + step_size, "fmi3DoStep set terminateSimulation",
                                           completed=True)
-
-        def push() -> None:
-            for fn, args, call in set_calls:
-                status = fn(c, *args)
-                if status:
-                    check(status, call)
 
         def step(time: float, step_size: float) -> None:
             t_arg.value, h_arg.value = time, step_size

@@ -97,6 +97,21 @@ def ports_of(model_description: Any) -> dict[str, PortSpec]:
     return out
 
 
+
+def typed_exchange(c: Any, calls: Sequence[tuple[Any, tuple[Any, ...], str]],
+                   copies: Sequence[tuple[Any, Any, range]], check: Callable[[int, str], None]) -> Callable[[], None]:
+    """One closure for an FMU's typed Set/Get calls (``fn(c, *args)``, each status checked), then the
+    copies of the String reads (their pointers are valid only until the next call into the FMU)."""
+    def exchange() -> None:
+        for fn, args, call in calls:
+            status = fn(c, *args)
+            if status:
+                check(status, call)
+        for raw, kept, positions in copies:
+            for i in positions:
+                kept[i] = raw[i]
+    return exchange
+
 class FmuComponent(Component):
     """One instance of an FMU file."""
 
@@ -324,20 +339,12 @@ class FmuComponent(Component):
         self.fmi_typed_in_args, self.fmi_typed_out_args = sets, gets
         real_advance = self.advance
 
-        def fetch() -> None:
-            for fn, vrs, size, values, call in gets:
-                status = fn(c, vrs, size, values)
-                if status:
-                    check(status, call)
-            for raw, kept, positions in copies:
-                for i in positions:
-                    kept[i] = raw[i]
+        push = typed_exchange(c, [(fn, (vrs, size, values), call) for fn, vrs, size, values, call in sets], (), check)
+        fetch = typed_exchange(c, [(fn, (vrs, size, values), call) for fn, vrs, size, values, call in gets],
+                               copies, check)
 
         def advance(time: float, step_size: float) -> None:
-            for fn, vrs, size, values, call in sets:
-                status = fn(c, vrs, size, values)
-                if status:
-                    check(status, call)
+            push()
             real_advance(time, step_size)
             fetch()
 
