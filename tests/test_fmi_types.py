@@ -398,15 +398,14 @@ def test_foreign_ssps_run_as_their_comments_say(name: str, tmp_path: Path, fmu_d
 def test_a_foreign_ssp_that_cannot_run_is_refused_with_its_places(tmp_path: Path, fmu_dir: Path) -> None:
     fmus = {n: built(n, fmu_dir) for n in testfmus.PYTHON_FMUS}
     good = testfmus.build_foreign_ssp("parameter-mapping", tmp_path, fmus)
-    bad = tmp_path / "bad.ssp"
-    with zipfile.ZipFile(good) as zin, zipfile.ZipFile(bad, "w") as zout:
-        for entry in zin.namelist():
-            data = zin.read(entry)
-            if entry == "resources/t.ssv":
-                data = data.replace(b'unit="ms"/>', b'unit="kg"/>').replace(b'<ssc:BaseUnit s="1" factor="0.001"/>',
-                                                                           b'<ssc:BaseUnit kg="1"/>')
-                data = data.replace(b'<ssc:Unit name="ms">', b'<ssc:Unit name="kg">')
-            zout.writestr(entry, data)
+
+    def kg_for_ms(entry: str, data: bytes) -> bytes:
+        if entry == "resources/t.ssv":
+            data = data.replace(b'unit="ms"/>', b'unit="kg"/>').replace(b'<ssc:BaseUnit s="1" factor="0.001"/>',
+                                                                       b'<ssc:BaseUnit kg="1"/>')
+            data = data.replace(b'<ssc:Unit name="ms">', b'<ssc:Unit name="kg">')
+        return data
+    bad = testfmus.edited_zip(good, tmp_path / "bad.ssp", kg_for_ms)
     proc = teleop("check", str(bad))
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert f"{bad}:resources/t.ssv:5: parameter 'StopTime': cannot convert 'kg' to 's'" in proc.stderr

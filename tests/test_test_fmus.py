@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
 import pytest
@@ -63,17 +62,16 @@ def test_foreign_ssp_drafts_are_valid_ssp_1_0(name: str, test_fmu_dir: Path) -> 
 def test_the_schema_check_names_each_error_and_its_line(tmp_path: Path, test_fmu_dir: Path) -> None:
     fmus = {n: _built(n, test_fmu_dir) for n in testfmus.PYTHON_FMUS}
     good = testfmus.build_foreign_ssp("parameter-mapping", test_fmu_dir, fmus)
-    bad = tmp_path / "bad.ssp"
-    with zipfile.ZipFile(good) as zin, zipfile.ZipFile(bad, "w") as zout:
-        for entry in zin.namelist():
-            data = zin.read(entry)
-            if entry == "SystemStructure.ssd":
-                data = data.replace(b'kind="parameter"><ssc:Real unit="s"/>', b'kind="param"><ssc:Real unit="s"/>')
-                data = data.replace(b'<ssm:MappingEntry source="Every" target="log_every"/>',
-                                    b'<ssm:MappingEntry source="Every"/>')
-            if entry.endswith(".ssm"):
-                data = data.replace(b'factor="2.0"', b'factor="two"')
-            zout.writestr(entry, data)
+
+    def three_errors(entry: str, data: bytes) -> bytes:
+        if entry == "SystemStructure.ssd":
+            data = data.replace(b'kind="parameter"><ssc:Real unit="s"/>', b'kind="param"><ssc:Real unit="s"/>')
+            data = data.replace(b'<ssm:MappingEntry source="Every" target="log_every"/>',
+                                b'<ssm:MappingEntry source="Every"/>')
+        if entry.endswith(".ssm"):
+            data = data.replace(b'factor="2.0"', b'factor="two"')
+        return data
+    bad = testfmus.edited_zip(good, tmp_path / "bad.ssp", three_errors)
     errors = sspcheck.ssp_schema_errors(bad)
     assert len(errors) == 3, errors
     assert errors[0].startswith("SystemStructure.ssd:") and "'param' is not an element of the set" in errors[0]

@@ -38,6 +38,7 @@ import uuid
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 from xml.sax.saxutils import quoteattr
 
 HERE = Path(__file__).resolve().parent
@@ -300,3 +301,12 @@ if __name__ == "__main__":
         print(f"built {n:<10} {p}")
     for n, why in skipped.items():
         print(f"skip  {n:<10} {why}")
+
+
+def edited_zip(source: Path, target: Path, edit: Callable[[str, bytes], bytes]) -> Path:
+    """A copy of the archive ``source`` at ``target`` with every entry's bytes passed through ``edit(name, data)``
+    (the tests' way to make a broken SSP from a good one)."""
+    with zipfile.ZipFile(source) as zin, zipfile.ZipFile(target, "w") as zout:
+        for entry in zin.namelist():
+            zout.writestr(entry, edit(entry, zin.read(entry)))
+    return target
