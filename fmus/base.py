@@ -55,6 +55,7 @@ UNITS: dict[str, tuple[dict[str, int], float]] = {
     "rad": ({"rad": 1}, 1.0),
     "deg": ({"rad": 1}, math.pi / 180.0),
     "rad/m": ({"rad": 1, "m": -1}, 1.0),
+    "rad/s": ({"rad": 1, "s": -1}, 1.0),
     "1": ({}, 1.0),
 }
 

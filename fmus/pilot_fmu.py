@@ -1,12 +1,20 @@
-"""Pilot FMU: the synthetic human operator (MODEL.md sections 8 and 11)."""
+"""Pilot FMU: the synthetic human operator (MODEL.md sections 8 and 11; issue 11).
+
+``model`` chooses the person: 'scripted' (fmus/models/pilot.py, the default, whose studies stay
+reproducible) or 'ofc' (fmus/models/ofc_pilot.py: noisy delayed senses, a Kalman filter,
+optimal feedback control; docs/preregistration.md).
+"""
 from __future__ import annotations
 
 from dataclasses import fields
 
 from fmus.base import TeleopSlave
 from fmus.models.mapping import FB
+from fmus.models.ofc_pilot import OfcPilot
 from fmus.models.pilot import Pilot as PilotModel
 from fmus.models.pilot import PilotStyle
+
+MODELS = ("scripted", "ofc")
 
 
 class Pilot(TeleopSlave):
@@ -14,6 +22,8 @@ class Pilot(TeleopSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        self.parameter("model", "scripted", None, "Which person: 'scripted' (fixed rules, exact senses) or "
+                                                  "'ofc' (noisy delayed senses, Kalman filter, optimal feedback control)")
         self.parameter("mapping", FB, None, "Mapping the subject drives: 1 = FB, 2 = FF")
         self.parameter("gain", 24.0, None, "Mapping gain in use: K_FB in (m/s)/m or K_FF")
         self.parameter("body_height", 1.0, "m", "The subject's CoM height h_H")
@@ -22,6 +32,13 @@ class Pilot(TeleopSlave):
         self.parameter("robot_max_tilt", 20.0, "deg", "Robot tilt limit, bounds the FF acceleration asked for")
         self.parameter("home", 0.0, "m", "Where the subject keeps its CoM at rest, HMI frame")
         self.parameter("seed", 0, None, "Seed of the motor noise")
+        self.parameter("lisa_on", False, None, "OFC: the subject knows LISA's spring is on (the paper's "
+                                               "LISA-on section); its internal model then holds the spring")
+        self.parameter("cop_tau", 0.04, "s", "OFC: the body's CoP lag, as the subject's internal model has it")
+        self.parameter("lean_tau", 0.15, "s", "OFC: the body's lean lag, as the subject's internal model has it")
+        self.parameter("lean_max", 0.25, "m", "OFC: the body's largest lean")
+        self.parameter("support_lo", -0.125, "m", "OFC: heel edge of the feet, HMI frame")
+        self.parameter("support_hi", 0.125, "m", "OFC: toe edge of the feet, HMI frame")
         for f in fields(PilotStyle):
             self.parameter(f.name, float(f.default), f.metadata["unit"], f"Style: {f.metadata['doc']}")
         self.input("robot_x", 0.0, "m", "Display: robot CoM")
@@ -32,23 +49,61 @@ class Pilot(TeleopSlave):
         self.input("com_vel", 0.0, "m/s", "Felt: own CoM velocity")
         self.input("cop", 0.0, "m", "Felt: own CoP under the feet")
         self.input("force", 0.0, "N", "Felt: LISA's force on the body, + forward")
+        self.input("lean", 0.0, "m", "Felt: own posture lean q (OFC; the scripted pilot ignores it)")
         self.output("cop_cmd", "m", "CoP asked of the feet, HMI frame", init_deps=("home",))
         self.output("lean_cmd", "m", "Posture lean asked for", init_deps=())
         self.output("tilt_des", "m", "Tilt the subject wants to command", init_deps=())
         self.output("vel_des", "m/s", "FB: robot velocity the subject wants (0 under FF)", init_deps=())
+        self.output("tilt_believed", "m", "OFC: the tilt the subject believes it has now (scripted: tilt_des)",
+                    init_deps=())
 
     def build_model(self, dt: float) -> None:
+        # Initialisation reads the outputs more than once, and each read rebuilds (fmus/base.py);
+        # a model not yet stepped and built from the same parameters is the same model: keep it.
+        key = (dt, *(getattr(self, p.name) for p in self.ports.values() if p.causality == "parameter"))
+        if key == getattr(self, "_built_key", None):
+            return
+        self._built_key = key
         style = PilotStyle(**{f.name: getattr(self, f.name) for f in fields(PilotStyle)})
-        self.model = PilotModel(dt, style, mapping=self.mapping, gain=self.gain, body_height=self.body_height,
-                                body_mass=self.body_mass, robot_height=self.robot_height,
-                                robot_max_tilt_deg=self.robot_max_tilt, home=self.home, seed=self.seed)
+        common = dict(mapping=self.mapping, gain=self.gain, body_height=self.body_height,
+                      body_mass=self.body_mass, robot_height=self.robot_height,
+                      robot_max_tilt_deg=self.robot_max_tilt, home=self.home, seed=self.seed)
+        if self.model == "scripted":
+            self.model_ = PilotModel(dt, style, **common)
+            self.step, self.publish = self._step_scripted, self._publish_scripted
+        elif self.model == "ofc":
+            self.model_ = OfcPilot(dt, style, **common, lisa_on=bool(self.lisa_on), cop_tau=self.cop_tau,
+                                   lean_tau=self.lean_tau, lean_max=self.lean_max,
+                                   support_lo=self.support_lo, support_hi=self.support_hi)
+            self.step, self.publish = self._step_ofc, self._publish_ofc
+        else:
+            raise ValueError(f"Pilot.model must be one of {', '.join(MODELS)}; got {self.model!r}")
 
-    def step(self, current_time: float, step_size: float) -> bool:
-        self.model.step(self.robot_x, self.robot_cop, self.target_x, self.countdown,
-                        self.com, self.com_vel, self.cop, self.force)
+    def _step_scripted(self, current_time: float, step_size: float) -> bool:
+        self.model_.step(self.robot_x, self.robot_cop, self.target_x, self.countdown,
+                         self.com, self.com_vel, self.cop, self.force)
         self.publish()
         return True
 
-    def publish(self) -> None:
-        m = self.model
+    def _step_ofc(self, current_time: float, step_size: float) -> bool:
+        self.model_.step(self.robot_x, self.robot_cop, self.target_x, self.countdown,
+                         self.com, self.com_vel, self.cop, self.force, self.lean)
+        self.publish()
+        return True
+
+    def step(self, current_time: float, step_size: float) -> bool:
+        # Replaced per instance by build_model (the chosen model's step); never reached after it.
+        return self._step_scripted(current_time, step_size)
+
+    def _publish_scripted(self) -> None:
+        m = self.model_
         self.cop_cmd, self.lean_cmd, self.tilt_des, self.vel_des = m.cop_cmd, m.lean_cmd, m.tilt_des, m.v_des
+
+    def _publish_ofc(self) -> None:
+        m = self.model_
+        self.cop_cmd, self.lean_cmd, self.tilt_des, self.vel_des = m.cop_cmd, m.lean_cmd, m.tilt_des, m.v_des
+        self.tilt_believed = m.tilt_estimate
+
+    def publish(self) -> None:
+        # Replaced per instance by build_model, like step.
+        self._publish_scripted()

@@ -35,6 +35,7 @@ connections:
   - human.com_vel -> pilot.com_vel
   - human.cop -> pilot.cop
   - lisa.force -> pilot.force
+  - human.lean -> pilot.lean
   # The subject moves its body; LISA pushes on it
   - pilot.cop_cmd -> human.cop_cmd
   - pilot.lean_cmd -> human.lean_cmd
@@ -62,6 +63,10 @@ shared_parameters:
   human_mass:     {value: 70.0, unit: kg, to: [human.mass, pilot.body_mass]}
   robot_height:   {value: 0.5, unit: m, to: [robot.height, mapping.robot_height, pilot.robot_height]}
   robot_max_tilt: {value: 20.0, unit: deg, to: [robot.max_tilt, mapping.robot_max_tilt, pilot.robot_max_tilt]}
+  # The body's lags and lean limit, as the body has them and as the OFC pilot's internal model knows them
+  cop_tau:        {value: 0.04, unit: s, to: [human.cop_tau, pilot.cop_tau]}
+  lean_tau:       {value: 0.15, unit: s, to: [human.lean_tau, pilot.lean_tau]}
+  lean_max:       {value: 0.25, unit: m, to: [human.lean_max, pilot.lean_max]}
 
 record:
   - task.target_x

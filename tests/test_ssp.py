@@ -29,7 +29,7 @@ def pfb_ssp(tmp_path_factory: pytest.TempPathFactory, built_fmus: dict[str, Path
     out = tmp_path_factory.mktemp("ssp") / "pfb.ssp"
     proc = teleop("export-ssp", str(PFB), str(out))
     assert proc.returncode == 0, proc.stderr
-    assert "7 components, 22 connections" in proc.stdout
+    assert "7 components, 23 connections" in proc.stdout   # 23: human.lean -> pilot.lean (issue 11)
     return out
 
 
@@ -47,7 +47,7 @@ def test_export_is_a_valid_ssp_that_carries_the_system(pfb_ssp: Path, built_fmus
     ssd = read_ssd(str(pfb_ssp), validate=True)   # fmpy checks it against the SSP 1.0 schemas (.ssd and .ssv)
     assert [c.name for c in ssd.system.elements] == ["pilot", "human", "lisa", "forceplate", "robot", "mapping",
                                                     "task"]
-    assert len(ssd.system.connections) == 22
+    assert len(ssd.system.connections) == 23
     with zipfile.ZipFile(pfb_ssp) as z:
         names = set(z.namelist())
         text = z.read(SSD_NAME)

@@ -34,6 +34,7 @@ from .lag import first_order_gain
 from .lip import natural_frequency
 from .mapping import FB
 from .noise import GaussianStream, OrnsteinUhlenbeck
+from .ofc_pilot import OfcStyle
 from .robot import max_tilt_offset
 
 
@@ -42,8 +43,9 @@ def _style_field(default: float, unit: str, doc: str) -> Any:
 
 
 @dataclass(frozen=True)
-class PilotStyle:
-    """Everything that makes one synthetic subject differ from another."""
+class _ScriptedStyle:
+    """The scripted pilot's parameters (MODEL.md section 11); the OFC pilot reuses the delays,
+    the motor lag, the tilt scales and the motor noise (docs/preregistration.md)."""
 
     gain_fb: float = _style_field(24.0, "1/s", "FB gain the subject prefers, (m/s)/m")
     gain_ff: float = _style_field(1.5, "1", "FF gain the subject prefers")
@@ -64,15 +66,25 @@ class PilotStyle:
     cop_noise: float = _style_field(0.003, "m", "Std of the motor noise on the CoP")
     noise_tau: float = _style_field(0.3, "s", "Correlation time of the motor noise")
 
+
+@dataclass(frozen=True)
+class PilotStyle(OfcStyle, _ScriptedStyle):
+    """Everything that makes one synthetic subject differ from another: the scripted pilot's
+    fields first, then the OFC pilot's (``ofc_*``, fmus/models/ofc_pilot.py)."""
+
     def gain(self, mapping: int) -> float:
         return self.gain_fb if mapping == FB else self.gain_ff
 
 
 STYLES: dict[str, PilotStyle] = {
-    # Values from the prototype of MODEL.md section 11.
+    # Scripted values from the prototype of MODEL.md section 11. OFC values: docs/preregistration.md
+    # (HGST: time dear and effort of the upper body dear, changes of tilt and CoP cheap: the paper's
+    # sec. V-B and V-E read as costs).
     "lglt": PilotStyle(),
     "hgst": PilotStyle(gain_fb=75.0, gain_ff=4.5, tilt_forward=0.08, tilt_back=0.05,
-                       lean_noise=0.003, cop_noise=0.001),
+                       lean_noise=0.003, cop_noise=0.001,
+                       ofc_w_time=3.0, ofc_w_lean=3.0, ofc_w_ref=0.3, ofc_w_cop=0.3, ofc_r_cop=0.03,
+                       ofc_acuity=0.5),
 }
 STYLE_FIELDS = tuple(f.name for f in fields(PilotStyle))
 
