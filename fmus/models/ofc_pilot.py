@@ -118,6 +118,10 @@ class OfcStyle:
     ofc_robot_model_error: float = _param(
         0.3, "m/s2", "Robot acceleration the internal model does not predict (the tilt clamp)", 0.1, 1.0,
         "assumption")
+    ofc_brake_share: float = _param(
+        0.5, "1", "Share of the robot's acceleration limit the minimum-time plan brakes with", 0.3, 0.8,
+        "LISA-off development runs (registered): the full limit overshot into limit cycles in the hold, "
+        "half completes every LISA-off task (the scripted pilot used 2.5 / 3.57 = 0.7)")
     ofc_w_task: float = _param(
         1.0, "1", "Cost of the task error, per (0.25 m, the target's half width)^2 per s", 1.0, 1.0,
         "normalisation: the anchor of the cost")
@@ -345,9 +349,10 @@ class OfcPilot:
         self.lag = s.motor_lag + lean_tau + (1.0 / wr if mapping == FB else 0.0)
         self._lean_tau = lean_tau
         if mapping == FB:
-            self.a_brake = self.rate_max * gain                     # the robot's limit, as above
+            a_plan = self.rate_max * gain                     # the robot's limit, as above
         else:
-            self.a_brake = G * gain * min(self.tilt_fwd, self.tilt_back, self.ff_tilt_max) / body_height
+            a_plan = G * gain * min(self.tilt_fwd, self.tilt_back, self.ff_tilt_max) / body_height
+        self.a_brake = s.ofc_brake_share * a_plan
 
         # ---- estimation: vision ----------------------------------------------------------------------
         if mapping == FB:
