@@ -27,6 +27,8 @@ class Lisa(TeleopSlave):
         self.parameter("loadcell_noise", 0.2, "N", "Std of the load cell noise (assumption)")
         self.parameter("seed", 0, None, "Seed of the load cell noise")
         self.parameter("x0", 0.0, "m", "End-effector position at start, HMI frame")
+        self.parameter("force_offset", 0.0, "N", "A constant force added to every command, unannounced to the "
+                                                 "pilot (issue 11's mechanism test; 0 in every shipped scenario)")
         self.input("force_cmd", 0.0, "N", "Force to apply to the human, + forward")
         self.input("contact_x", 0.0, "m", "True position of the end-effector (the human's back at CoM height)")
         self.output("force", "N", "Force exerted on the human, + forward", init_deps=())
@@ -43,10 +45,22 @@ class Lisa(TeleopSlave):
                                counts_per_rev=self.counts_per_rev, transmission=self.transmission,
                                loadcell_noise=self.loadcell_noise, seed=self.seed, x0=self.x0)
 
-    def step(self, current_time: float, step_size: float) -> bool:
+        # Bound once: with no offset the step is exactly today's (not even a + 0.0, which would turn -0.0).
+        self.step = self._step_offset if self.force_offset else self._step
+
+    def _step(self, current_time: float, step_size: float) -> bool:
         self.model.step(self.force_cmd, self.contact_x)
         self.publish()
         return True
+
+    def _step_offset(self, current_time: float, step_size: float) -> bool:
+        self.model.step(self.force_cmd + self.force_offset, self.contact_x)
+        self.publish()
+        return True
+
+    def step(self, current_time: float, step_size: float) -> bool:
+        # Replaced per instance by build_model.
+        return self._step(current_time, step_size)
 
     def publish(self) -> None:
         m = self.model

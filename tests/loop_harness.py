@@ -37,7 +37,8 @@ class Trace:
 def run_loop(*, model: str = "ofc", style: str | PilotStyle = "lglt", mapping: int = FB, gain: float = 24.0,
              lisa_on: bool = False, test: int = POSITION, distance: float = 4.0, speed: float = 3.0,
              seed: int = 1, stop_time: float = 33.0, height: float = 1.0, mass: float = 70.0,
-             force_offset: float = 0.0, record_every: int = 5, **style_fields: Any) -> Trace:
+             force_offset: float = 0.0, countdown: float = 3.0, record_every: int = 5,
+             **style_fields: Any) -> Trace:
     dt = 1e-3
     st = STYLES[style] if isinstance(style, str) else style
     if style_fields:
@@ -52,7 +53,7 @@ def run_loop(*, model: str = "ofc", style: str | PilotStyle = "lglt", mapping: i
     mp = TeleopMapping(dt, mapping=mapping, k_fb=gain, k_ff=gain, zeta=1.0, human_height=height, robot_height=0.5,
                        force_feedback=lisa_on, k_hmi=default_k_hmi(height), force_max=100.0)
     mp.cop_cmd = robot.x
-    task = TrialTask(dt, test=test, distance=distance, speed=speed, countdown=3.0, hold=3.0, width=0.5)
+    task = TrialTask(dt, test=test, distance=distance, speed=speed, countdown=countdown, hold=3.0, width=0.5)
     common = dict(mapping=mapping, gain=gain, body_height=height, body_mass=mass, robot_height=0.5,
                   robot_max_tilt_deg=20.0, home=0.0, seed=derive_seed(seed, "pilot"))
     if model == "ofc":
@@ -72,7 +73,7 @@ def run_loop(*, model: str = "ofc", style: str | PilotStyle = "lglt", mapping: i
         else:
             pilot.step(*args)
         human.step(pilot.cop_cmd, pilot.lean_cmd, f_body)
-        lisa.step(mp.force_cmd + (force_offset if lisa_on or force_offset else 0.0), human.back_x)
+        lisa.step(mp.force_cmd + force_offset, human.back_x)      # an unannounced offset, if any
         f_body = lisa.force
         robot.step(mp.cop_cmd)
         mp.step(lisa.position_measured, human.cop, robot.x, robot.v)

@@ -279,6 +279,9 @@ class OfcPilot:
             gains = [kalman_gain(a_bd, c_b, q_bd, r_b)]
         self.body_filter = DelayedKalman(a_bd, b_bd, c_b, [g for g, _ in gains], self.n_body,
                                          x0=list(self.x_rest), u0=list(self.u_rest))
+        # What the linear analysis of the model needs (bench/ofc_predictions.py; not used in a step).
+        self.linear = {"a_b": a_b, "b_b": b_b, "a_bd": a_bd, "b_bd": b_bd, "c_b": c_b, "q_bd": q_bd,
+                       "force_input": [[0.0], [1.0 / m], [0.0], [0.0], [0.0]], "mass": m}
         # The pilot's own uncertainty about its tilt (the filter's, after a measurement), at the
         # force of half the tilt scale: what its plan must leave room for.
         i_typ = 0
