@@ -92,10 +92,14 @@ def test_lisa_on_through_the_fmus(built_fmus, tmp_path) -> None:
 
     sd = {}
     for section in ("off", "on"):
-        out = tmp_path / section
-        s = run_trial(load_scenario(SCENARIOS / "ofc" / f"position-fb-lisa-{section}.yaml"), out, plot=False).summary
-        assert s["outcome"] == "completed"
-        with (out / "trace.csv").open() as fh:
-            rows = [r for r in csv.DictReader(fh) if 1.0 <= float(r["time"]) < 3.0]
-        sd[section] = statistics.pstdev(float(r["mapping.tilt"]) for r in rows)
+        sds = []
+        for seed in (1, 2, 3):
+            out = tmp_path / f"{section}-{seed}"
+            s = run_trial(load_scenario(SCENARIOS / "ofc" / f"position-fb-lisa-{section}.yaml", seed=seed), out,
+                          plot=False).summary
+            assert s["outcome"] == "completed"
+            with (out / "trace.csv").open() as fh:
+                rows = [r for r in csv.DictReader(fh) if 1.0 <= float(r["time"]) < 3.0]
+            sds.append(statistics.pstdev(float(r["mapping.tilt"]) for r in rows))
+        sd[section] = statistics.fmean(sds)
     assert sd["on"] < sd["off"]

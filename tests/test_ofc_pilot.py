@@ -94,7 +94,11 @@ def test_every_ofc_parameter_has_a_range_and_a_source_and_is_a_style_field() -> 
     from dataclasses import fields
     for f in fields(OfcStyle):
         lo, hi = f.metadata["range"]
-        assert lo <= getattr(OfcStyle(), f.name) <= hi or f.name == "ofc_acuity", f.name
+        if f.metadata["relative"]:
+            assert lo < 1.0 < hi, f.name
+        else:
+            for style in STYLES.values():
+                assert lo <= getattr(style, f.name) <= hi, (f.name, getattr(style, f.name))
         assert f.metadata["source"] and f.metadata["unit"] is not None
         assert f.name in STYLE_FIELDS
     assert set(OFC_FIELDS) <= set(STYLE_FIELDS)

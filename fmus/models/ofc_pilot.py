@@ -49,8 +49,10 @@ from .noise import GaussianStream, OrnsteinUhlenbeck, derive_seed
 from .robot import max_tilt_offset
 
 
-def _param(default: float, unit: str, doc: str, lo: float, hi: float, source: str) -> Any:
-    return field(default=default, metadata={"unit": unit, "doc": doc, "range": (lo, hi), "source": source})
+def _param(default: float, unit: str, doc: str, lo: float, hi: float, source: str, relative: bool = False) -> Any:
+    """A parameter with its plausible range (absolute, or ``relative``: factors of each style's value)."""
+    return field(default=default, metadata={"unit": unit, "doc": doc, "range": (lo, hi), "source": source,
+                                            "relative": relative})
 
 
 @dataclass(frozen=True)
@@ -59,11 +61,11 @@ class OfcStyle:
 
     ofc_period: float = _param(
         0.005, "s", "Update period of estimator and controller (the pilot's rate)", 0.001, 0.01,
-        "numerical choice: 5 ms is <= 1/20 of every delay and time constant of the loop; registered "
-        "with a 1 ms comparison")
+        "numerical choice: 5 ms is <= 1/12 of every delay and <= 1/8 of every lag of the loop; "
+        "registered with a 1 ms comparison (docs/preregistration.md sec. 6)")
     ofc_body_delay: float = _param(
         0.10, "s", "Somatosensory delay: proprioception, vestibular, touch", 0.06, 0.18,
-        "van der Kooij et al. 1999 (100 ms stabilises stance); Peterka 2002")
+        "van der Kooij et al. 1999 (delays of 100 ms in their stance model)")
     ofc_obs_time: float = _param(
         1.0, "s", "Observation time that turns a threshold sigma into a noise density sigma^2 T", 0.5, 2.0,
         "psychophysical stimuli of ~1 s (Pang et al. 1991; Benson et al. 1986: 3 s)")
@@ -76,7 +78,7 @@ class OfcStyle:
         "2 deg/s, Benson et al. 1989)")
     ofc_sd_cop: float = _param(
         0.005, "m", "Plantar sense of the CoP (ankle moment)", 0.002, 0.015,
-        "force JND ~7 % (Pang et al. 1991; Jones 1989) of the resting ankle moment (CoP 0.075 m "
+        "force JND ~7 % (Pang et al. 1991) applied to the resting ankle moment (CoP 0.075 m "
         "ahead of the ankle)")
     ofc_sd_lean: float = _param(
         0.006, "m", "Trunk-on-legs proprioception of the lean q", 0.003, 0.02,
@@ -93,7 +95,7 @@ class OfcStyle:
         "van der Kooij and Peterka 2011: graviceptive noise ~10x proprioceptive")
     ofc_force_jnd: float = _param(
         0.10, "1", "Force JND (Weber fraction, 84 % point) of LISA's force on the back", 0.05, 0.15,
-        "issue 11 (~10 %); Pang et al. 1991 (7 %); Jones 1989 (~7 %)")
+        "issue 11 (~10 %); Pang et al. 1991 (~7 %, one-interval, 2.5-10 N)")
     ofc_force_floor: float = _param(
         0.5, "N", "Force noise near zero force (the Weber channel's floor)", 0.2, 2.0,
         "Jeka and Lackner 1994: fingertip forces < 1 N inform stance; the back is less sensitive")
@@ -102,7 +104,7 @@ class OfcStyle:
         "assumption: 2 % of the 0.5 m target")
     ofc_vis_pos_weber: float = _param(
         0.03, "1", "Weber fraction of seen distances", 0.01, 0.05,
-        "length discrimination 1-5 % (Weber's law, e.g. Ono 1967)")
+        "assumption within the Weber fractions of length and distance judgements (a few %)")
     ofc_vis_vel_floor: float = _param(
         0.02, "m/s", "Visual speed noise near zero", 0.01, 0.05,
         "assumption: motion near standstill on the display")
@@ -133,29 +135,32 @@ class OfcStyle:
         "assumption; paper sec. V-E: the robot 'fought against' the command")
     ofc_w_ref: float = _param(
         1.0, "1", "Cost of the rate of the tilt asked for, per (its rate scale)^2: FB the robot's "
-        "acceleration limit / (1.135 K_FB), FF the tilt scale / (motor lag + lean lag)", 0.3, 3.0,
-        "Hogan 1984 (minimum jerk/effort); paper sec. V-B on the LGLT style")
+        "acceleration limit / (1.135 K_FB), FF the tilt scale / (motor lag + lean lag)", 0.5, 2.0,
+        "paper sec. V-B: the LGLT style as minimising jerk and effort (its ref. Hogan)", relative=True)
     ofc_w_track: float = _param(
         10.0, "1", "Cost of the body's tilt missing the tilt asked for, per (tilt scale)^2", 3.0, 30.0,
         "assumption")
     ofc_w_lean: float = _param(
-        1.0, "1", "Posture effort of the lean q, per (tilt scale)^2", 0.3, 3.0,
-        "Kuo 1995 (cost on posture deviation); paper sec. V-E (strain)")
+        1.0, "1", "Posture effort of the lean q, per (tilt scale)^2", 0.5, 2.0,
+        "Kuo 1995 (cost on posture deviation); paper sec. V-E (strain)", relative=True)
     ofc_w_cop: float = _param(
-        1.0, "1", "Strain of the CoP away from its rest, per (half foot, 0.125 m)^2", 0.3, 3.0,
-        "paper sec. V-E (strain on toes and heels)")
+        1.0, "1", "Strain of the CoP away from its rest, per (half foot, 0.125 m)^2", 0.5, 2.0,
+        "paper sec. V-E (strain on toes and heels)", relative=True)
     ofc_w_dcm: float = _param(
         3.0, "1", "Balance risk: force-corrected DCM away from the middle of the feet, per (half foot)^2",
-        1.0, 10.0, "Hof et al. 2005 (the extrapolated CoM and the margin of stability); paper sec. V-E")
+        1.0, 10.0, "the paper's DCM (sec. I) as the margin to the feet; paper sec. V-E (subjects felt more secure)")
     ofc_r_cop: float = _param(
-        0.1, "1", "Cost of the CoP's rate: (command - CoP) per (half foot)^2", 0.03, 0.3,
-        "Hogan 1984; Todorov and Jordan 2002 (effort)")
+        0.1, "1", "Cost of the CoP's rate: (command - CoP) per (half foot)^2", 0.5, 2.0,
+        "Todorov and Jordan 2002 (effort costs); 0.1 (not 0.03): LISA-off development runs, below "
+        "it the balance loop oscillated against LISA's passive carriage", relative=True)
     ofc_r_lean: float = _param(
         0.3, "1", "Cost of the lean's rate: (command - neural lean) per (tilt scale)^2", 0.1, 1.0,
-        "Hogan 1984; Todorov and Jordan 2002 (effort)")
+        "Todorov and Jordan 2002 (effort costs); 0.3 (not 0.1): LISA-off development runs, at 0.1 the "
+        "balance loop oscillated against LISA's passive carriage")
     ofc_w_time: float = _param(
         1.0, "1", "Cost of one second of task time, in units of the lean effort", 0.5, 2.0,
-        "Shadmehr et al. 2010 (the cost of time); 1 makes the LISA-off cruise tilt the style's tilt scale")
+        "Shadmehr et al. 2010 (the cost of time); equal to w_lean, the LISA-off cruise tilt is the style's "
+        "tilt scale", relative=True)
 
 
 OFC_FIELDS = tuple(f.name for f in fields(OfcStyle))
