@@ -61,6 +61,7 @@ class DelayedKalman:
         self.u_hist = list(u0) * (n + 1)        # flat: u_(k-n-1) .. u_(k-1)
         self._y: list[Sequence[float]] = []
         self.innovation: list[float] = [0.0] * len(c)
+        self._compile()
 
     def update(self, y_now: Sequence[float], gain_index: int = 0, u_then: Sequence[float] | None = None,
                u_seen: float = 0.0) -> None:
@@ -75,18 +76,51 @@ class DelayedKalman:
         ys.append(tuple(y_now))
         y = ys.pop(0)
         u = self.u_hist[:self.nu] if u_then is None else u_then
-        x, b = self.x, self.b
-        prior = [_dot(ar, x) + _dot(br, u) for ar, br in zip(self.a, b)]
-        nu = [yi - _dot(cr, prior) - di * u_seen for yi, cr, di in zip(y, self.c, self.d)]
-        self.innovation = nu
-        self.x = [p + _dot(lr, nu) for p, lr in zip(prior, self.gains[gain_index])]
+        self.x, self.innovation = self._update_fns[gain_index](self.x, u, y, u_seen)
 
     def predict(self, inputs: Sequence[float] | None = None) -> list[float]:
         """The estimate carried to the present: ``inputs`` (default: the command history) flat,
         oldest first, ``n + 1`` commands of which the first is ignored."""
-        hist = self.u_hist if inputs is None else inputs
-        x = self.x
-        return [_dot(ar, x) + _dot(mr, hist) for ar, mr in zip(self.a_n, self.m_rows)]
+        return self._predict_fn(self.x, self.u_hist if inputs is None else inputs)
+
+    # --- straight-line code for the two products a step needs ---------------------------------------
+    # The matrices are constants once built, so each product is written out as one expression with
+    # the numbers in it: several times faster than looping, and summed in the same order as a loop
+    # (left to right), so the results are the loop's.
+    def _compile(self) -> None:
+        nx, nu = self.nx, self.nu
+        xs = [f"x{i}" for i in range(nx)]
+        hs = [f"h{i}" for i in range(nu * (self.n + 1))]
+
+        def terms(row: Sequence[float], names: Sequence[str]) -> str:
+            parts = [f"{c!r} * {v}" for c, v in zip(row, names) if c != 0.0]
+            return " + ".join(parts) if parts else "0.0"
+
+        src = [f"def predict(x, h):",
+               f"    {', '.join(xs)}, = x",
+               f"    {', '.join(hs)}, = h",
+               "    return [" + ", ".join(f"({terms(a, xs)}) + ({terms(m, hs)})"
+                                         for a, m in zip(self.a_n, self.m_rows)) + "]"]
+        ns: dict = {}
+        exec("\n".join(src), ns)
+        self._predict_fn = ns["predict"]
+        us = [f"u{i}" for i in range(nu)]
+        ps = [f"p{i}" for i in range(nx)]
+        vs = [f"v{i}" for i in range(len(self.c))]
+        fns = []
+        for gain in self.gains:
+            src = [f"def update(x, u, y, us):",
+                   f"    {', '.join(xs)}, = x",
+                   f"    {', '.join(us)}, = u",
+                   f"    {', '.join(f'y{i}' for i in range(len(self.c)))}, = y"]
+            src += [f"    p{i} = ({terms(a, xs)}) + ({terms(b, us)})" for i, (a, b) in enumerate(zip(self.a, self.b))]
+            src += [f"    v{j} = y{j} - ({terms(c, ps)}) - {d!r} * us" for j, (c, d) in enumerate(zip(self.c, self.d))]
+            src += ["    return [" + ", ".join(f"p{i} + ({terms(g, vs)})" for i, g in enumerate(gain)) + "], "
+                    f"[{', '.join(vs)}]"]
+            ns = {}
+            exec("\n".join(src), ns)
+            fns.append(ns["update"])
+        self._update_fns = fns
 
     def push_command(self, u: Sequence[float]) -> None:
         h = self.u_hist

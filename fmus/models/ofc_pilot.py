@@ -36,6 +36,7 @@ equations and every parameter's value, range and source.
 from __future__ import annotations
 
 import math
+from bisect import bisect_left
 from dataclasses import dataclass, field, fields
 from operator import mul
 from typing import Any
@@ -274,6 +275,7 @@ class OfcPilot:
             c_b = c_b + [c_force]
             # One gain set per force level: touch is weighed by its reliability at the force felt.
             self.force_levels = (0.0, 5.0, 10.0, 20.0, 35.0, 55.0, 80.0)
+            self._force_mids = tuple(0.5 * (a + b) for a, b in zip(self.force_levels, self.force_levels[1:]))
             gains = []
             for f in self.force_levels:
                 sd_f = weber_sd(f, s.ofc_force_floor, s.ofc_force_jnd / math.sqrt(2.0))
@@ -482,9 +484,8 @@ class OfcPilot:
         bf = self.body_filter
         gain_index = 0
         if self.kappa:
-            f_seen = abs(self.k_hmi * _dot(self.c_tilt, bf.x))
-            levels = self.force_levels
-            gain_index = min(range(len(levels)), key=lambda i: abs(levels[i] - f_seen))
+            # the level nearest the force it believes it feels (ties to the lower: the midpoints are exact)
+            gain_index = bisect_left(self._force_mids, abs(self.k_hmi * _dot(self.c_tilt, bf.x)))
         bf.update(y_b, gain_index)
         d_hist = self.d_hist
         d_hist[self.n_visual + 1 - self.n_body] = _dot(self.c_tilt, bf.x)   # best tilt of that time
