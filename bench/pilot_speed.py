@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "bench"))
 
+import trial_speed  # noqa: E402
 from trial_speed import master_run  # noqa: E402
 
 
@@ -26,7 +27,19 @@ def main() -> int:
     parser.add_argument("--rounds", type=int, default=5)
     parser.add_argument("--scenario", default="position-fb-lisa-off",
                         help="combination: scenarios/NAME.yaml (scripted) against scenarios/ofc/NAME.yaml")
+    parser.add_argument("--set", action="append", default=[], metavar="comp.param=value",
+                        help="overrides for the OFC run, e.g. pilot.ofc_period=0.001")
     args = parser.parse_args()
+    if args.set:
+        # the OFC run with overrides: load its scenario through trial_speed with them
+        from orchestrator.scenario import load_scenario
+        real_load = trial_speed.load_scenario
+        ofc_path = ROOT / "scenarios" / "ofc" / f"{args.scenario}.yaml"
+
+        def load(path, **kw):
+            return real_load(path, overrides=list(args.set)) if Path(path) == ofc_path else real_load(path, **kw)
+        trial_speed.load_scenario = load
+        del load_scenario
     paths = {"scripted": ROOT / "scenarios" / f"{args.scenario}.yaml",
              "ofc": ROOT / "scenarios" / "ofc" / f"{args.scenario}.yaml"}
     per_step: dict[str, list[float]] = {k: [] for k in paths}
