@@ -11,12 +11,12 @@ from typing import Any
 
 from fmus.models.human import HumanBody
 from fmus.models.lisa import PAPER_FORCE_PER_AMP, LisaDrive
-from fmus.models.mapping import FB, FF, TeleopMapping, default_k_hmi
+from fmus.models.mapping import FB, TeleopMapping, default_k_hmi
 from fmus.models.noise import derive_seed
 from fmus.models.ofc_pilot import OfcPilot
 from fmus.models.pilot import STYLES, Pilot, PilotStyle
 from fmus.models.robot import RobotLip
-from fmus.models.task import POSITION, VELOCITY, TrialTask
+from fmus.models.task import POSITION, TrialTask
 
 
 @dataclass

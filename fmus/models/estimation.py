@@ -96,7 +96,7 @@ class DelayedKalman:
             parts = [f"{c!r} * {v}" for c, v in zip(row, names) if c != 0.0]
             return " + ".join(parts) if parts else "0.0"
 
-        src = [f"def predict(x, h):",
+        src = ["def predict(x, h):",
                f"    {', '.join(xs)}, = x",
                f"    {', '.join(hs)}, = h",
                "    return [" + ", ".join(f"({terms(a, xs)}) + ({terms(m, hs)})"
@@ -109,7 +109,7 @@ class DelayedKalman:
         vs = [f"v{i}" for i in range(len(self.c))]
         fns = []
         for gain in self.gains:
-            src = [f"def update(x, u, y, us):",
+            src = ["def update(x, u, y, us):",
                    f"    {', '.join(xs)}, = x",
                    f"    {', '.join(us)}, = u",
                    f"    {', '.join(f'y{i}' for i in range(len(self.c)))}, = y"]
