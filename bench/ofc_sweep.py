@@ -102,7 +102,7 @@ def main() -> int:
         if (d / "out" / "report.md").exists():
             continue
         print(f"--- {name}", flush=True)
-        subprocess.run([sys.executable, "-m", "orchestrator.cli", "study", str(study), "--out", str(d / "out"),
+        subprocess.run([sys.executable, "-m", "orchestrator.ui.cli", "study", str(study), "--out", str(d / "out"),
                         "--workers", args.workers, "--quiet"], check=True, cwd=ROOT)
     done = [n for n in POINTS if (out / n / "out" / "report.md").exists()]
     table = {n: read_findings(out / n / "out" / "report.md") for n in done}
