@@ -38,7 +38,17 @@ def _mean_between(tr, t0: float, t1: float) -> float:
     return statistics.fmean([d for t, d in zip(tr.t, tr.tilt) if t0 <= t < t1])
 
 
-@pytest.mark.parametrize("style", ["lglt", "hgst"])
+# Run 1 of the pre-registration (docs/preregistration.md section 6; docs/ofc-results.md), 2026-12-15:
+# two registered predictions failed. They stay as they were registered, marked as refuted (strict: a
+# model that later meets them turns these into failures to look at, and a new pre-registration).
+REFUTED_HGST_HOLD = ("refuted in run 1: HGST's countdown tilt sd off 2.77 mm, on 2.70 mm (ratio 0.975), "
+                     "predicted 4.96 / 3.57 mm (ratio 0.719); docs/ofc-results.md")
+REFUTED_TARGET_HOLD = ("refuted in run 1: LGLT's target-hold tilt sd off 20.47 mm, on 20.75 mm; "
+                       "docs/ofc-results.md")
+
+
+@pytest.mark.parametrize("style", ["lglt", pytest.param("hgst", marks=pytest.mark.xfail(
+    strict=True, raises=AssertionError, reason=REFUTED_HGST_HOLD))])
 def test_touch_narrows_the_tilt_spread_while_holding_zero_tilt(style: str) -> None:
     spread = {}
     for on in (False, True):
@@ -55,6 +65,7 @@ def test_touch_narrows_the_tilt_spread_while_holding_zero_tilt(style: str) -> No
         assert abs(spread[on] - predicted[on]) <= 0.4 * predicted[on]
 
 
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=REFUTED_TARGET_HOLD)
 def test_touch_narrows_the_tilt_spread_in_the_target_hold() -> None:
     """LGLT, position test, FB at K_FB 12: the tilt's sd over the trial's last 3 s (the hold)."""
     spread = {}
