@@ -35,9 +35,9 @@ from ..formats.results import package_versions, read_trace, write_json
 FORMAT = "teleop-regress-baseline/1"
 ROOT = Path(__file__).resolve().parents[2]
 DEFAULT_BASELINES = ROOT / "scenarios" / "baselines"
-DEFAULT_SCENARIOS = [ROOT / "scenarios" / f"{t}-{m}-lisa-{lisa}.yaml"
+DEFAULT_SCENARIOS = [ROOT / "scenarios" / pilot / f"{t}-{m}-lisa-{lisa}.yaml" for pilot in ("", "ofc")
                      for t in ("position", "velocity") for m in ("fb", "ff") for lisa in ("off", "on")]
-"""The shipped regression scenarios: the paper's eight combinations."""
+"""The shipped regression scenarios: the paper's eight combinations with each pilot (scripted, OFC)."""
 DECIMATION = 5
 """Baselines keep every 5th row of the 200 Hz trace: 25 ms between compared samples."""
 DEFAULT_TOLERANCE = {"abs": 1e-9, "rel": 1e-9}
