@@ -112,7 +112,7 @@ def test_finite_values_keep_their_numbers():
 
 
 LIMIT_PARAMETERS = ["lisa.force_limit", "lisa.current_limit", "lisa.rise_time", "human_mass", "human_height",
-                    "robot.mass", "mapping.force_max", "task.width", "forceplate.fz_min", "human.cop_tau"]
+                    "robot.mass", "mapping.force_max", "task.width", "forceplate.fz_min", "cop_tau"]
 BAD_VALUES = [".nan", ".inf", "-.inf", "-1.0", "0", "1e300", "-1e300"]
 
 
