@@ -29,7 +29,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Sequence
 
 from ..paper import FIT_X
-from .model import GAIN_RULE
+from .model import gain_rule
 
 if TYPE_CHECKING:
     from .model import GainChoice, Study, TrialSpec
@@ -214,11 +214,125 @@ class PracticeRow(_Combination):
     chosen: bool
 
 
-def practice_table(choices: Sequence["GainChoice"], styles: dict[int, str]) -> list[PracticeRow]:
+@dataclass(frozen=True)
+class PracticeRoundRow(PracticeRow):
+    """A line of practice.csv of a study with ``practice.extend``: also the round the trials ran in (0: the
+    grid; a retried gain has two lines, its first attempt not chosen)."""
+
+    round: int
+
+
+def practice_table(choices: Sequence["GainChoice"], styles: dict[int, str],
+                   rounds: bool = False) -> list[PracticeRow]:
+    if rounds:
+        return [PracticeRoundRow(c.combination.subject, styles[c.combination.subject], c.combination.lisa,
+                                 c.combination.mapping, c.combination.test, s.gain, s.trials, s.completed,
+                                 s.mean_time, s.comfortable, chosen, r)
+                for c in choices
+                for r, s, chosen in sorted([*((r, s, s.gain == c.gain) for r, s in zip(c.rounds, c.candidates)),
+                                            *((r, s, False) for r, s in c.retried)],
+                                           key=lambda e: (e[1].gain, e[0]))]
     return [PracticeRow(c.combination.subject, styles[c.combination.subject], c.combination.lisa,
                         c.combination.mapping, c.combination.test, s.gain, s.trials, s.completed, s.mean_time,
                         s.comfortable, s.gain == c.gain)
             for c in choices for s in c.candidates]
+
+
+# --- paired sections (pairing: sections) ----------------------------------------------------------
+@dataclass(frozen=True)
+class PairedRow:
+    """One line of paired.csv: a measured trial with LISA on and the LISA-off trial of the same seed."""
+
+    subject: int
+    style: str
+    mapping: str
+    test: str
+    index: int
+    same_target: bool
+    target_distance: float
+    target_speed: float | None
+    gain_off: float
+    gain_on: float
+    outcome_off: str
+    outcome_on: str
+    completion_time_diff: float | None
+    max_tilt_diff: float | None
+    max_force_diff: float | None
+
+
+PAIRED_METRICS = (("completion_time", "completion time (s)"), ("max_tilt", "max tilt (deg)"),
+                  ("max_force", "max LISA force (fraction of body weight)"))
+
+
+@dataclass(frozen=True)
+class PairedSummaryRow:
+    """One line of paired_summary.csv: per subject and combination, the on - off differences' median and a
+    two-sided sign test (``k_negative`` of ``n`` nonzero differences below zero, i.e. smaller with LISA on)."""
+
+    subject: int
+    style: str
+    mapping: str
+    test: str
+    pairs: int
+    completion_time_n: int
+    completion_time_median: float | None
+    completion_time_k_negative: int
+    completion_time_p: float | None
+    max_tilt_n: int
+    max_tilt_median: float | None
+    max_tilt_k_negative: int
+    max_tilt_p: float | None
+    max_force_n: int
+    max_force_median: float | None
+    max_force_k_negative: int
+    max_force_p: float | None
+
+
+def _diff(on: float | None, off: float | None) -> float | None:
+    return None if on is None or off is None else on - off
+
+
+def paired_table(rows: Sequence[TrialRow]) -> list[PairedRow]:
+    """Every measured LISA-on trial against the LISA-off trial of the same subject, mapping, test and index
+    (the same seed under ``pairing: sections``), in the order of the LISA-off trials."""
+    on = {(r.subject, r.mapping, r.test, r.index): r for r in rows if r.phase == "test" and r.lisa == "on"}
+    out = []
+    for a in rows:
+        b = on.get((a.subject, a.mapping, a.test, a.index))
+        if a.phase != "test" or a.lisa != "off" or b is None:
+            continue
+        done = a.outcome == b.outcome == "completed"
+        out.append(PairedRow(a.subject, a.style, a.mapping, a.test, a.index,
+                             (a.target_distance, a.target_speed) == (b.target_distance, b.target_speed),
+                             a.target_distance, a.target_speed, a.gain, b.gain, a.outcome, b.outcome,
+                             _diff(b.completion_time, a.completion_time) if done else None,
+                             _diff(b.max_tilt_deg, a.max_tilt_deg),
+                             _diff(b.max_normalized_lisa_force, a.max_normalized_lisa_force)))
+    return out
+
+
+def sign_test(diffs: Sequence[float]) -> tuple[int, int, float | None]:
+    """(nonzero differences, how many below zero, two-sided sign test p; None without a nonzero one)."""
+    from scipy.stats import binomtest
+
+    nonzero = [d for d in diffs if d != 0]
+    k = sum(1 for d in nonzero if d < 0)
+    return len(nonzero), k, float(binomtest(k, len(nonzero), 0.5).pvalue) if nonzero else None
+
+
+def paired_summary(pairs: Sequence[PairedRow]) -> list[PairedSummaryRow]:
+    groups: dict[tuple[int, str, str, str], list[PairedRow]] = {}
+    for p in pairs:
+        groups.setdefault((p.subject, p.style, p.mapping, p.test), []).append(p)
+    out = []
+    for key, group in groups.items():
+        cols: list[Any] = []
+        for name, _ in PAIRED_METRICS:
+            diffs = [d for p in group if (d := getattr(p, name + "_diff")) is not None]
+            n, k, pvalue = sign_test(diffs)
+            cols += [n, statistics.median(diffs) if diffs else None, k, pvalue]
+        out.append(PairedSummaryRow(*key, len(group), *cols))
+    return out
 
 
 # --- the paper's findings ------------------------------------------------------------------------
@@ -500,13 +614,18 @@ def _md_table(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
 
 
 def write_report(study: "Study", rows: Sequence[TrialRow], combos: Sequence[CombinationRow],
-                 practice: Sequence[PracticeRow], found: Sequence[Finding], figures: dict[str, str], out: Path) -> None:
+                 practice: Sequence[PracticeRow], found: Sequence[Finding], figures: dict[str, str], out: Path,
+                 choices: Sequence["GainChoice"] = (), paired: Sequence[PairedSummaryRow] = ()) -> None:
     """report.md: the protocol, the gains, the paper's metrics and findings, the trials not completed."""
     parts = [*_report_protocol(study, rows), *_report_gains(study, combos, figures),
-             *_report_metrics(combos, figures), *_report_findings(found), *_report_failures(rows),
+             *_report_extension(study, choices), *_report_metrics(combos, figures), *_report_paired(study, paired),
+             *_report_findings(found), *_report_failures(rows),
              "## Files\n\n`trials.csv` (one row per trial, practice and measured), `combinations.csv` (per "
-             "subject and combination), `practice.csv` (every candidate gain), `trials/` (every trial's full "
-             "summary and where it ran), `journal.jsonl` (what ran when).\n"]
+             "subject and combination), `practice.csv` (every candidate gain"
+             + (", with the round it ran in" if study.extend is not None else "") + "), "
+             + ("`paired.csv` (every LISA-on measured trial less its LISA-off pair), `paired_summary.csv` "
+                "(their medians and sign tests), " if study.pairing == "sections" else "")
+             + "`trials/` (every trial's full summary and where it ran), `journal.jsonl` (what ran when).\n"]
     text = "\n".join(p for p in parts if p != "")
     tmp = out / "report.md.part"
     tmp.write_text(text, encoding="utf-8")
@@ -533,13 +652,17 @@ def _report_protocol(study: "Study", rows: Sequence[TrialRow]) -> list[str]:
         f"takes the mappings in its own order, and within a mapping the tests {', then '.join(study.tests)}.",
         f"- Practice: every candidate gain ({gains}) on {study.practice_trials} practice trial(s); targets: " +
         "; ".join(f"{t} {_target_text(v)}" for t, v in study.practice_targets.items() if t in study.tests) + ".",
-        f"- Gain choice: {GAIN_RULE}",
+        f"- Gain choice: {gain_rule(study)}",
         f"- Then the gain is fixed and {study.trials} measured trials follow; targets: " +
         "; ".join(f"{t} {_target_text(v)}" for t, v in study.targets.items() if t in study.tests) +
         " (position 3-5 m; velocity start 1-2 m, speed 2-4 m/s).",
-        f"- Seeds: every trial's seed is `derive_seed({study.seed}, 'subject', id, 'lisa', section, mapping, "
-        "test, phase, index)`; the seed sets the target and every noise stream. Practice seeds leave the gain "
-        "out, so all candidate gains meet the same targets and noise.",
+        (f"- Seeds: every trial's seed is `derive_seed({study.seed}, 'subject', id, 'lisa', section, mapping, "
+         "test, phase, index)`; the seed sets the target and every noise stream. Practice seeds leave the gain "
+         "out, so all candidate gains meet the same targets and noise." if study.pairing != "sections" else
+         f"- Seeds: every trial's seed is `derive_seed({study.seed}, 'subject', id, 'paired', mapping, test, "
+         "phase, index)`: the section is left out, so each LISA-on trial meets the target and noise of the "
+         "LISA-off trial of the same index (`paired.csv`). Practice seeds leave the gain out, so all candidate "
+         "gains meet the same targets and noise."),
         "- A synthetic pilot does not learn, tire or remember: the order of sections, mappings and tests is "
         "recorded as the paper's protocol but cannot change a result.\n",
         "### Subjects\n",
@@ -571,6 +694,63 @@ def _report_gains(study: "Study", combos: Sequence[CombinationRow], figures: dic
                      + ", ".join(f"{n} at {m.upper()} {g:g}" for (m, g), n in sorted(counts.items()))
                      + "): for those the subject's best gain may lie beyond the grid.")
     parts.append("\nEvery candidate's practice result is in `practice.csv`.\n")
+    return parts
+
+
+_STOPS = {"steps": "budget ran out ({n} of {max_steps} steps)", "trials": "budget ran out ({used} of {max_trials} "
+          "extra trials)", "floor": "the next gain down is below the floor ({floor:g})"}
+
+
+def _report_extension(study: "Study", choices: Sequence["GainChoice"]) -> list[str]:
+    """With ``practice.extend``: what the search beyond the grid did, and per gain at an end why it stopped."""
+    ext = study.extend
+    if ext is None or not choices:
+        return []
+    grid = study.practice_gains
+    beyond = [c for c in choices if c.gain not in grid[c.combination.mapping]]
+    extra = [(c, sum(s.trials for r, s in zip(c.rounds, c.candidates) if r > 0) + sum(s.trials for r, s in c.retried
+                                                                                        if r > 0)) for c in choices]
+    retries = sum(len(c.retried) for c in choices)
+    parts = [f"### The gain search beyond the grid\n\n{sum(n for _, n in extra)} practice trials beyond the grid "
+             f"({retries} retried top gain(s)); {len(beyond)} of {len(choices)} chosen gains lie beyond the grid.\n"]
+    ends = [c for c in choices if c.stop]
+    if not ends:
+        parts.append("No chosen gain is at an end of the gains practised: every search bracketed its choice.\n")
+        return parts
+    used = dict((c.combination, n) for c, n in extra)
+    rows = []
+    for c in ends:
+        gains = [s.gain for s in c.candidates]
+        steps = len({r for r, s in zip(c.rounds, c.candidates) if r > 0 and s.gain not in grid[c.combination.mapping]})
+        why = _STOPS[c.stop].format(n=steps, max_steps=ext.max_steps, used=used[c.combination],
+                                    max_trials=ext.max_trials, floor=ext.floor.get(c.combination.mapping, 0.0))
+        rows.append((f"S{c.combination.subject}", f"LISA {c.combination.lisa}, {c.combination.mapping.upper()} "
+                     f"{c.combination.test}", f"{c.gain:g}", "highest" if c.gain == max(gains) else "lowest", why))
+    parts.append(f"{len(ends)} of {len(choices)} chosen gains are still an end of the gains practised:\n")
+    parts.append(_md_table(["subject", "combination", "gain", "end", "why the search stopped"], rows) + "\n")
+    return parts
+
+
+def _report_paired(study: "Study", summary: Sequence[PairedSummaryRow]) -> list[str]:
+    if study.pairing != "sections":
+        return []
+    parts = ["## Paired sections: LISA on - off, trial by trial\n",
+             "Each LISA-on measured trial met the target and noise of the LISA-off trial of the same index "
+             "(`pairing: sections`); per subject and combination the median of the differences (on - off) and a "
+             "two-sided sign test (`k/n`: differences below zero, i.e. smaller with LISA on, of those not zero; "
+             "p from `scipy.stats.binomtest`). Completion time over the pairs completed in both sections. Each "
+             "section keeps the gain it chose in its own practice.\n"]
+    if not summary:
+        return [*parts, "No subject ran both sections.\n"]
+
+    def cell(r: PairedSummaryRow, name: str, spec: str) -> str:
+        n, med, k, p = (getattr(r, f"{name}_{x}") for x in ("n", "median", "k_negative", "p"))
+        return f"{_f(med, spec)} ({k}/{n}, p {_f(p, '.3g')})"
+
+    parts.append(_md_table(["subject", "combination", "pairs", *[label for _, label in PAIRED_METRICS]],
+                           [(f"S{r.subject} ({r.style.upper()})", f"{r.mapping.upper()} {r.test}", r.pairs,
+                             cell(r, "completion_time", "+.2f"), cell(r, "max_tilt", "+.2f"),
+                             cell(r, "max_force", "+.4f")) for r in summary]) + "\n")
     return parts
 
 
@@ -623,4 +803,5 @@ def _report_failures(rows: Sequence[TrialRow]) -> list[str]:
 
 
 __all__ = ["CombinationRow", "Finding", "PracticeRow", "TrialRow", "combination_table", "deviation", "findings",
-           "linear_fit", "normalized_completion_time", "read_csv", "trial_row", "write_csv", "cell_label", "combination_cells", "write_report", "practice_table"]
+           "linear_fit", "normalized_completion_time", "read_csv", "trial_row", "write_csv", "cell_label", "combination_cells", "write_report", "practice_table",
+           "PairedRow", "PairedSummaryRow", "PracticeRoundRow", "paired_summary", "paired_table", "sign_test"]

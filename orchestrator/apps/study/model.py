@@ -18,7 +18,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal, Union
+from typing import Any, Callable, Literal, Optional, Union
 
 import yaml
 from pydantic import PositiveInt, ValidationError, field_validator
@@ -103,10 +103,28 @@ class SubjectModel(Strict):
         return v
 
 
+class ExtendModel(Strict):
+    """``practice.extend``: the search beyond the grid (``EXTEND_RULE``)."""
+
+    factor: Union[int, float] = 2.0
+    max_steps: PositiveInt = 2
+    max_trials: PositiveInt = 8
+    floor: dict[MappingName, Union[int, float]] = {"fb": 3.0, "ff": 0.19}
+    retry_top: bool = True
+
+    @field_validator("factor")
+    @classmethod
+    def _outward(cls, v: float) -> float:
+        if not v > 1:
+            raise ValueError(f"give a factor above 1 (the next gain outward is the end's gain times it); got {v}")
+        return v
+
+
 class PracticeModel(Strict):
     trials: PositiveInt
     gains: dict[MappingName, list[Union[int, float]]]
     targets: dict[TestName, TargetSpec] = {"position": "random", "velocity": "random"}
+    extend: Optional[ExtendModel] = None
 
 
 class StudyFile(Strict):
@@ -121,6 +139,7 @@ class StudyFile(Strict):
     targets: dict[TestName, TargetSpec] = {"position": "random", "velocity": "random"}
     practice: PracticeModel
     subjects: list[SubjectModel]
+    pairing: Literal["none", "sections"] = "none"
 
     @field_validator("lisa", mode="before")
     @classmethod
@@ -157,6 +176,10 @@ class Study:
     combinations: list[Combination]
     chains: dict[Combination, "Chain"] = field(repr=False)
     refs: dict[Combination, dict[str, str]] = field(repr=False)   # component -> built-in FMU name
+    pairing: str = "none"
+    """'sections': a trial's seed leaves the section out, so LISA-on and LISA-off trials pair up (``PAIRING_RULE``)."""
+    extend: "Extension | None" = None
+    """The gain search beyond the grid (``EXTEND_RULE``); None: the grid only."""
 
     def subject(self, sid: int) -> Subject:
         return next(s for s in self.subjects if s.id == sid)
@@ -182,13 +205,26 @@ class Study:
     def test_specs(self, combo: Combination, gain: float) -> list[TrialSpec]:
         return [self._spec(combo, "test", gain, i) for i in range(1, self.trials + 1)]
 
+    def practice_round_specs(self, combo: Combination, practice_round: "PracticeRound") -> list[TrialSpec]:
+        """The trials of one round of ``combo``'s gain search (round 0: ``practice_specs``)."""
+        return [self._spec(combo, "practice", g, i) for g in practice_round.gains for i in practice_round.indices]
+
+    def practice_search(self, combo: Combination, summary_of: Callable[[str], dict[str, Any] | None]
+                        ) -> tuple[list["PracticeRound"], GainChoice | None]:
+        """``combo``'s practice rounds as far as the stored summaries (``summary_of(key)``, None: not run) decide
+        them, and its gain once the search has ended (None while a round's trials are missing)."""
+        return practice_search(self, combo, summary_of)
+
     def _spec(self, combo: Combination, phase: str, gain: float, index: int) -> TrialSpec:
         # Practice seeds leave the gain out: every candidate gain meets the same targets and noise.
-        seed = derive_seed(self.seed, "subject", str(combo.subject), "lisa", combo.lisa, combo.mapping,
+        # Paired studies leave the section out too: LISA on and off meet the same targets and noise.
+        section = ("paired",) if self.pairing == "sections" else ("lisa", combo.lisa)
+        seed = derive_seed(self.seed, "subject", str(combo.subject), *section, combo.mapping,
                            combo.test, phase, str(index))
         subject = self.subject(combo.subject)
-        key = (f"{combo.key}-practice-g{gain!r}-{index:02d}" if phase == "practice"
-               else f"{combo.key}-test-{index:02d}")
+        stem = f"{combo.key}-paired" if self.pairing == "sections" else combo.key
+        key = (f"{stem}-practice-g{gain!r}-{index:02d}" if phase == "practice"
+               else f"{stem}-test-{index:02d}")
         files, base_rel = self.chains[combo]
         target = (self.practice_targets if phase == "practice" else self.targets)[combo.test]
         doc: dict[str, Any] = {
@@ -220,7 +256,8 @@ def load_study(path: str | Path) -> Study:
                   practice_targets=_targets(model.practice.targets),
                   subjects=[Subject(s.id, s.style, tuple(s.mapping_order), dict(s.parameters),
                                     {k: float(v) for k, v in s.pilot.items()}, s.note) for s in model.subjects],
-                  combinations=combos, chains=_scenario_chains(path, located, model, combos), refs={})
+                  combinations=combos, chains=_scenario_chains(path, located, model, combos), refs={},
+                  pairing=model.pairing, extend=_extension(model.practice.extend))
     problems = [Problem(located.where("targets"), f"targets.{t}: give the {t} test's targets")
                 for t in study.tests if t not in study.targets or t not in study.practice_targets]
     problems += _check_scenarios(study, located.where("scenario"))
@@ -258,6 +295,11 @@ def _check_file(located: Located, model: "StudyFile") -> None:
         if any(g <= 0 for g in gains) or len(set(gains)) != len(gains):
             problems.append(Problem(located.where("practice", "gains", m), f"practice.gains.{m}: give distinct "
                                                                            "positive gains"))
+    ext = model.practice.extend
+    for m, floor in ({} if ext is None else ext.floor).items():
+        if not 0 < floor <= min(model.practice.gains.get(m) or [math.inf]):
+            problems.append(Problem(located.where("practice", "extend", "floor"), f"practice.extend.floor.{m}: "
+                                    f"give a positive gain at or below the grid's lowest (got {floor})"))
     for key in ("lisa", "tests", "mappings"):
         values = getattr(model, key)
         if not values or len(set(values)) != len(values):
@@ -341,18 +383,144 @@ class GainChoice:
     gain: float
     comfortable: bool
     candidates: tuple[CandidateScore, ...]
+    rounds: tuple[int, ...] = ()
+    """With ``practice.extend``: the round each candidate's scored trials ran in (parallel to ``candidates``)."""
+    retried: tuple[tuple[int, CandidateScore], ...] = ()
+    """With ``practice.extend``: (round, score) of each first attempt a retry replaced."""
+    stop: str = ""
+    """With ``practice.extend`` and the gain at an end of what was practised, why the search stopped there:
+    'steps' or 'trials' (the budget ran out), 'floor' (the next gain down is below ``floor``)."""
+
+
+def _score(gain: float, summaries: list[dict[str, Any]]) -> CandidateScore:
+    times = [s["completion_time"] for s in summaries if s["outcome"] == "completed"]
+    n = len(summaries)
+    return CandidateScore(gain, n, len(times), math.fsum(times) / len(times) if times else None, len(times) == n)
 
 
 def choose_gain(combo: Combination, practice: dict[float, list[dict[str, Any]]]) -> GainChoice:
     """``GAIN_RULE`` over the practice summaries of each candidate gain."""
-    scores = []
-    for gain in sorted(practice):
-        times = [s["completion_time"] for s in practice[gain] if s["outcome"] == "completed"]
-        n = len(practice[gain])
-        scores.append(CandidateScore(gain, n, len(times), math.fsum(times) / len(times) if times else None,
-                                     len(times) == n))
+    scores = [_score(gain, practice[gain]) for gain in sorted(practice)]
     best = min(scores, key=lambda c: (c.trials - c.completed, math.inf if c.mean_time is None else c.mean_time,
                                       c.gain))
     return GainChoice(combo, best.gain, best.comfortable, tuple(scores))
+
+
+# --- the gain search beyond the grid (practice.extend) ---------------------------------------------
+EXTEND_RULE = (
+    "Then the search brackets: while the chosen gain is the highest (lowest) gain practised, the pilot practises "
+    "the next gain outward, {factor:g} times the highest (1/{factor:g} of the lowest, not below {floor}), on the "
+    "same practice seeds, and chooses again by the same rule among every gain practised; at most {max_steps} "
+    "such step(s) and {max_trials} extra practice trial(s) per combination.{retry}"
+)
+"""The extension of ``GAIN_RULE`` in words (``gain_rule``), for studies with ``practice.extend``."""
+
+RETRY_RULE = (
+    " Before a gain that was not comfortable is chosen (no gain was), the highest gain practised, if it failed, "
+    "is tried once more on as many fresh practice trials (the next indices' seeds) and scored on those: a fall "
+    "at the top of the range may be chance, a timeout at its bottom is not."
+)
+
+PAIRING_RULE = (
+    "Paired sections (`pairing: sections`): a trial's seed leaves the section out, `derive_seed(seed, 'subject', "
+    "id, 'paired', mapping, test, phase, index)`, so the LISA-on and LISA-off trials of the same index meet the "
+    "same target and the same noise; the trial keys say `-paired-`."
+)
+
+
+@dataclass(frozen=True)
+class Extension:
+    """``practice.extend`` resolved: the budget is per combination, so no combination's search depends on
+    another's (nor on the order trials finish in, nor on ``Study.subset``)."""
+
+    factor: float
+    max_steps: int
+    max_trials: int
+    floor: dict[str, float]
+    retry_top: bool
+
+
+@dataclass(frozen=True)
+class PracticeRound:
+    """One batch of a combination's gain search: round 0 is the grid; each later round one or two gains
+    outward, or a retry of the top gain on the next practice indices."""
+
+    number: int
+    gains: tuple[float, ...]
+    indices: tuple[int, ...]
+    retry: bool = False
+
+
+def _extension(model: "ExtendModel | None") -> Extension | None:
+    if model is None:
+        return None
+    return Extension(float(model.factor), model.max_steps, model.max_trials,
+                     {m: float(f) for m, f in model.floor.items()}, model.retry_top)
+
+
+def gain_rule(study: Study) -> str:
+    """``GAIN_RULE``, and with ``practice.extend`` the search beyond the grid, in words."""
+    ext = study.extend
+    if ext is None:
+        return GAIN_RULE
+    floor = ", ".join(f"{m.upper()} {f:g}" for m, f in sorted(ext.floor.items())) or "no bound"
+    return GAIN_RULE + " " + EXTEND_RULE.format(factor=ext.factor, floor=floor, max_steps=ext.max_steps,
+                                                max_trials=ext.max_trials,
+                                                retry=RETRY_RULE if ext.retry_top else "")
+
+
+def practice_search(study: Study, combo: Combination, summary_of: Callable[[str], dict[str, Any] | None]
+                    ) -> tuple[list[PracticeRound], GainChoice | None]:
+    """Rebuild ``combo``'s rounds from the stored summaries, in order: each round's results decide the next, so
+    a resumed study plans the same rounds. Returns the rounds and, once the search has ended, the choice."""
+    rounds = [PracticeRound(0, tuple(study.practice_gains[combo.mapping]), tuple(range(1, study.practice_trials + 1)))]
+    attempts: dict[float, tuple[int, list[dict[str, Any]]]] = {}
+    first: dict[float, tuple[int, list[dict[str, Any]]]] = {}
+    while True:
+        last = rounds[-1]
+        summaries = [summary_of(s.key) for s in study.practice_round_specs(combo, last)]
+        if any(s is None for s in summaries):
+            return rounds, None
+        n = len(last.indices)
+        for i, gain in enumerate(last.gains):
+            if gain in attempts:
+                first[gain] = attempts[gain]
+            attempts[gain] = (last.number, [s for s in summaries[i * n:(i + 1) * n] if s is not None])
+        base = choose_gain(combo, {g: sums for g, (_, sums) in attempts.items()})
+        choice = replace(base, rounds=tuple(attempts[c.gain][0] for c in base.candidates),
+                         retried=tuple((r, _score(g, sums)) for g, (r, sums) in sorted(first.items())))
+        if study.extend is None:
+            return rounds, base
+        step = _next_round(study, study.extend, combo, rounds, choice)
+        if isinstance(step, PracticeRound):
+            rounds.append(step)
+            continue
+        return rounds, replace(choice, stop=step)
+
+
+def _next_round(study: Study, ext: Extension, combo: Combination, rounds: list[PracticeRound],
+                choice: GainChoice) -> PracticeRound | str:
+    """The next round of a search, or why there is none ('' when the choice is inside what was practised)."""
+    n = study.practice_trials
+    used = sum(len(r.gains) * len(r.indices) for r in rounds[1:])
+    steps = sum(1 for r in rounds[1:] if not r.retry)
+    scores = {c.gain: c for c in choice.candidates}
+    top, low = max(scores), min(scores)
+    retried = {g for r in rounds if r.retry for g in r.gains}
+    if (ext.retry_top and not choice.comfortable and scores[top].completed < scores[top].trials
+            and top not in retried and used + n <= ext.max_trials):
+        return PracticeRound(len(rounds), (top,), tuple(range(n + 1, 2 * n + 1)), retry=True)
+    if choice.gain not in (top, low):
+        return ""
+    new = [top * ext.factor] if choice.gain == top else []
+    if choice.gain == low and low / ext.factor >= ext.floor.get(combo.mapping, 0.0):
+        new.append(low / ext.factor)
+    if not new:
+        return "floor"
+    if steps >= ext.max_steps:
+        return "steps"
+    if used + len(new) * n > ext.max_trials:
+        return "trials"
+    return PracticeRound(len(rounds), tuple(sorted(new)), tuple(range(1, n + 1)))
 
 

@@ -1,7 +1,9 @@
 """Running a study: the trials not yet stored, practice before the measured trials, then the outputs.
 
-For every combination (subject, section, mapping, test) the practice trials run first; once all
-of them are stored the gain is chosen (``model.choose_gain``) and the measured trials follow.
+For every combination (subject, section, mapping, test) the practice trials run first, in rounds
+(``model.practice_search``: the grid, then, with ``practice.extend``, gains outward while the choice
+sits at an end); once a round's trials are stored its results decide the next round or the gain
+(``model.choose_gain``), and the measured trials follow. Each round is a batch of independent trials.
 Results are stored one file per trial as they come in (``store.Store``); a study run again on the
 same folder resumes. Every result's FMU sha256s and the digest of the code that ran it are checked
 against this machine's, so results of other code never mix with these.
@@ -20,10 +22,15 @@ from ...core.errors import Problem
 from ...engine.interrupt import INTERRUPTED, Interrupted
 from .analysis import (
     CombinationRow,
+    PairedRow,
+    PairedSummaryRow,
+    PracticeRoundRow,
     PracticeRow,
     TrialRow,
     combination_table,
     findings,
+    paired_summary,
+    paired_table,
     practice_table,
     trial_row,
     write_csv,
@@ -38,7 +45,6 @@ from .model import (
     Study,
     StudyError,
     TrialSpec,
-    choose_gain,
 )
 from .store import Store
 from .trial import code_digest, execute_trial
@@ -107,7 +113,7 @@ def run_study(study: Study, out: Path, *, workers: int | None = None, scheduler:
                                       kernel)
     rows = [trial_row(plan.specs[k], records[k]) for k in _canonical(study, plan.specs)]
     write_outputs(study, rows, [plan.choices[c] for c in study.combinations], out)
-    return StudyRun(out, study.total_trials, ran, len(stored), failures, time.perf_counter() - t0, label)
+    return StudyRun(out, len(plan.specs), ran, len(stored), failures, time.perf_counter() - t0, label)
 
 
 class _Plan:
@@ -124,17 +130,23 @@ class _Plan:
         return new
 
     def choose(self, combo: Combination, records: dict[str, dict[str, Any]]) -> list[TrialSpec]:
-        """Once every practice trial of ``combo`` is in ``records``: its gain, and the measured trials to run."""
-        practice = self.study.practice_specs(combo)
-        if combo in self.choices or any(s.key not in records for s in practice):
+        """The trials ``records`` let ``combo`` run next: a new practice round once the last one is stored
+        (with ``practice.extend``), or, once the search has ended, the gain and the measured trials."""
+        if combo in self.choices:
             return []
-        by_gain: dict[float, list[dict[str, Any]]] = {}
-        for s in practice:
-            by_gain.setdefault(s.gain, []).append(records[s.key]["summary"])
-        self.choices[combo] = choose_gain(combo, by_gain)
-        new = self.study.test_specs(combo, self.choices[combo].gain)
+        rounds, choice = self.study.practice_search(
+            combo, lambda key: records[key]["summary"] if key in records else None)
+        new = [s for r in rounds[1:] for s in self.study.practice_round_specs(combo, r) if s.key not in self.specs]
+        if choice is not None:
+            self.choices[combo] = choice
+            new += self.study.test_specs(combo, choice.gain)
         self.specs.update((s.key, s) for s in new)
         return new
+
+    def beyond_grid(self) -> int:
+        """How many planned practice trials are not of the grid (the extension's rounds)."""
+        return sum(1 for s in self.specs.values() if s.phase == "practice") - sum(
+            len(self.study.practice_gains[c.mapping]) * self.study.practice_trials for c in self.study.combinations)
 
     def check_stored(self, stored: dict[str, dict[str, Any]], store: Store, expected: dict[str, str]) -> None:
         """Every stored record is a trial of this study as it stands, made by this machine's FMUs and code."""
@@ -142,7 +154,9 @@ class _Plan:
         for key, record in stored.items():
             spec = self.specs.get(key)
             where = str(store.trials / f"{key}.json")
-            if spec is None or record.get("spec_sha256") != spec.digest:
+            if spec is None and ("-paired-" in key) != (self.study.pairing == "sections"):
+                problems.append(Problem(where, _PAIRING_MISMATCH["-paired-" in key]))
+            elif spec is None or record.get("spec_sha256") != spec.digest:
                 problems.append(Problem(where, "not a trial of this study as it now stands" if spec is None else
                                         "this trial's scenario has changed since it ran"))
             elif (msg := _check_builds(self.study, spec, record, expected)) is not None:
@@ -150,6 +164,14 @@ class _Plan:
         if problems:
             raise StudyError(problems + [Problem("", f"{store.out} holds results of another study: give another "
                                                      f"--out, or delete {store.trials} to start over")])
+
+
+_PAIRING_MISMATCH = {
+    True: "a trial of a paired study (`pairing: sections`: its seed leaves the section out), but this study file "
+          "is unpaired: give `pairing: sections` to resume it, or another --out",
+    False: "a trial of an unpaired study (its seed holds the section), but this study file says `pairing: "
+           "sections`: remove that line to resume it, or give another --out",
+}
 
 
 def _run_queue(study: Study, queue: deque[TrialSpec], records: dict[str, dict[str, Any]], plan: _Plan,
@@ -162,6 +184,7 @@ def _run_queue(study: Study, queue: deque[TrialSpec], records: dict[str, dict[st
     store.log("start", study=study.name, file=str(study.path), executor=label, pid=os.getpid(),
               stored=len(records), total=study.total_trials)
     bar = progress_bar(study, len(records), failures, progress)
+    _grow(bar, plan.beyond_grid())
     ran = 0
     in_flight: dict[cf.Future, TrialSpec] = {}
     watch = _Watch(executor, store, records)
@@ -196,7 +219,9 @@ def _run_queue(study: Study, queue: deque[TrialSpec], records: dict[str, dict[st
                 failures += record["summary"]["outcome"] != "completed"
                 bar.update(1)
                 bar.set_postfix(failed=failures, refresh=False)
-                queue.extend(plan.choose(spec.combination, records))
+                new = plan.choose(spec.combination, records)
+                _grow(bar, sum(1 for s in new if s.phase == "practice"))
+                queue.extend(new)
     except KeyboardInterrupt as e:
         interrupted = True
         for future in in_flight:
@@ -215,6 +240,13 @@ def _run_queue(study: Study, queue: deque[TrialSpec], records: dict[str, dict[st
         store.log("stop", ran=ran, stored=len(records))
         store.close()
     return ran, failures, label
+
+
+def _grow(bar: Any, trials: int) -> None:
+    """The bar's total grows by the practice rounds the gain search adds (unknown before their results)."""
+    if trials and getattr(bar, "total", None) is not None:
+        bar.total += trials
+        bar.refresh()
 
 
 POLL_S = 1.0
@@ -263,9 +295,15 @@ def write_outputs(study: "Study", rows: Sequence[TrialRow], choices: Sequence["G
     chosen = {(c.combination.subject, c.combination.lisa, c.combination.mapping, c.combination.test): c
               for c in choices}
     combos = combination_table(rows, chosen)
-    practice = practice_table(choices, {s.id: s.style for s in study.subjects})
+    practice = practice_table(choices, {s.id: s.style for s in study.subjects}, rounds=study.extend is not None)
     write_csv(out / "trials.csv", rows, TrialRow)
     write_csv(out / "combinations.csv", combos, CombinationRow)
-    write_csv(out / "practice.csv", practice, PracticeRow)
+    write_csv(out / "practice.csv", practice, PracticeRow if study.extend is None else PracticeRoundRow)
+    summary: list[PairedSummaryRow] = []
+    if study.pairing == "sections":
+        pairs = paired_table(rows)
+        summary = paired_summary(pairs)
+        write_csv(out / "paired.csv", pairs, PairedRow)
+        write_csv(out / "paired_summary.csv", summary, PairedSummaryRow)
     figures = write_figures(rows, combos, out)
-    write_report(study, rows, combos, practice, findings(combos), figures, out)
+    write_report(study, rows, combos, practice, findings(combos), figures, out, choices=choices, paired=summary)
