@@ -193,3 +193,17 @@ def test_sign_test_and_medians():
     assert summary.pairs == 4 and summary.completion_time_n == 3 and summary.completion_time_median == -1.0
     assert summary.completion_time_k_negative == 2 and summary.max_tilt_k_negative == 0
     assert summary.max_force_median == -0.01 and summary.max_force_p == pytest.approx(0.125)
+
+
+def test_default_studies_make_the_trials_they_made_before():
+    """Every trial of the paper study (both pilots' files: the same subjects and protocol) has the key, seed and
+    scenario text it had before the options existed (computed at 9874d1f): old folders resume, old bytes stay."""
+    import hashlib
+
+    for name in ("study-paper.yaml", "study-paper-ofc.yaml"):
+        s = load_study(SCENARIOS / name)
+        h = hashlib.sha256()
+        for c in s.combinations:
+            for x in s.practice_specs(c) + s.test_specs(c, 24.0):
+                h.update(f"{x.key} {x.seed}\n{x.text}\n".encode())
+        assert h.hexdigest() == "2d42ceb33754f795dcdee2dfd9e49375eadf1d90e08fe67feb54433461dcf8eb", name

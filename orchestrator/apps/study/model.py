@@ -416,9 +416,9 @@ EXTEND_RULE = (
 """The extension of ``GAIN_RULE`` in words (``gain_rule``), for studies with ``practice.extend``."""
 
 RETRY_RULE = (
-    " Before a gain that was not comfortable is chosen (no gain was), the highest gain practised, if it failed, "
-    "is tried once more on as many fresh practice trials (the next indices' seeds) and scored on those: a fall "
-    "at the top of the range may be chance, a timeout at its bottom is not."
+    " When no gain is comfortable, before the choice falls on one that is not, the highest gain practised, if it "
+    "failed, is tried once more on as many fresh practice trials (the next indices' seeds) and scored on those "
+    "alone: a fall at the top of the range may be chance, a timeout at its bottom is not."
 )
 
 PAIRING_RULE = (
