@@ -692,7 +692,9 @@ def _report_gains(study: "Study", combos: Sequence[CombinationRow], figures: dic
             counts[(c.mapping, c.gain)] = counts.get((c.mapping, c.gain), 0) + 1
         parts.append(f"\n{len(edge)} of {len(combos)} chosen gains are an end of the candidate grid ("
                      + ", ".join(f"{n} at {m.upper()} {g:g}" for (m, g), n in sorted(counts.items()))
-                     + "): for those the subject's best gain may lie beyond the grid.")
+                     + ("): for those the subject's best gain may lie beyond the grid." if study.extend is None else
+                        "): the search beyond the grid practised outward from there (below: the gains still at an end of "
+                        "what was practised)."))
     parts.append("\nEvery candidate's practice result is in `practice.csv`.\n")
     return parts
 

@@ -23,7 +23,9 @@ def _cmd_study(args: argparse.Namespace) -> int:
     # A study's folder is resumed, so it may hold trials; it must be a writable folder and not a run's result.
     out = prepare_out_dir(Path(args.out) if args.out else Path("results") / f"study-{study.name}")
     print(f"study {study.name}: {len(study.subjects)} subjects, {len(study.combinations)} combinations, "
-          f"{study.total_trials} trials -> {out}", file=sys.stderr)
+          f"{study.total_trials} trials" + ("" if study.extend is None else
+                                             f" (and up to {study.extend.max_trials} a combination beyond the grid)")
+          + f" -> {out}", file=sys.stderr)
     try:
         result = run_study(study, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
                            kernel=kernel)
