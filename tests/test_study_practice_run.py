@@ -23,7 +23,8 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.timeout(600
 SMOKE = (SCENARIOS / "study-smoke.yaml").read_text().replace(
     '"{test}-{mapping}-lisa-{lisa}.yaml"', f'"{SCENARIOS}/{{test}}-{{mapping}}-lisa-{{lisa}}.yaml"')
 GRID = "    ff: [1.5, 6]\n"
-EXTEND = GRID + "  extend: {factor: 2, max_steps: 2, max_trials: 2}\n"
+EXTEND = "    ff: [1.5, 3]\n  extend: {factor: 2, max_steps: 2, max_trials: 2}\n"
+"""Subject 3 (HGST) on FF [1.5, 3] chooses 3, then 6 (round 1), then keeps 6 over 12 (round 2): two rounds."""
 OUTPUTS = ("trials.csv", "practice.csv", "combinations.csv", "report.md")
 
 
@@ -109,7 +110,7 @@ def extended(tmp_path_factory, built_fmus) -> tuple[Path, Path]:
     tmp = tmp_path_factory.mktemp("extended")
     path = study_file(tmp, "extended", (GRID, EXTEND))
     out = tmp / "out"
-    run_study(load_study(path).subset([4]), out, workers=1, progress=False)
+    run_study(load_study(path).subset([3]), out, workers=1, progress=False)
     return path, out
 
 
@@ -134,6 +135,7 @@ def test_the_search_extends_from_a_grid_end_and_stops_at_the_budget(extended):
     trials = rows(out / "trials.csv")
     seeds = {r["seed"] for r in trials if r["phase"] == "practice" and r["mapping"] == "ff"}
     assert len(seeds) == 1                                       # every gain met the same target and noise
+    assert max(int(r["round"]) for r in practice) == 2, "the resume tests want a search of two rounds"
     report = (out / "report.md").read_text()
     assert "### The gain search beyond the grid" in report and "on the same practice seeds" in report
     chosen = {r["mapping"]: r for r in practice if r["chosen"] == "True"}
@@ -152,27 +154,32 @@ def cut_and_resume(path: Path, reference: Path, tmp: Path, keep: int) -> Path:
                 if json.loads(line)["event"] == "finished"]
     for key in finished[:keep]:
         shutil.copy(reference / "trials" / f"{key}.json", out / "trials")
-    run = run_study(load_study(path).subset([4]), out, workers=1, progress=False)
+    run = run_study(load_study(path).subset([3]), out, workers=1, progress=False)
     assert run.reused == keep and run.ran == len(finished) - keep
     return out
 
 
-def test_resumed_mid_extension_gives_the_same_bytes(extended, tmp_path):
+def beyond_grid(key: str) -> bool:
+    return "-practice-" in key and key.split("-g")[1].split("-")[0] not in ("1.5", "3.0", "24.0", "96.0")
+
+
+@pytest.mark.parametrize("cut", ["grid", "first beyond", "last beyond"])
+def test_resumed_mid_extension_gives_the_same_bytes(extended, tmp_path, cut):
     path, reference = extended
     finished = [json.loads(line) for line in (reference / "journal.jsonl").read_text().splitlines()]
     keys = [e["key"] for e in finished if e["event"] == "finished"]
-    first_ext = next(i for i, k in enumerate(keys) if "-practice-" in k and k.split("-g")[1].split("-")[0]
-                     not in ("1.5", "6.0", "24.0", "96.0"))
-    for keep in (4, first_ext + 1):          # after the grid; after the first trial beyond it
-        out = cut_and_resume(path, reference, tmp_path, keep)
-        for name in OUTPUTS:
-            assert (out / name).read_bytes() == (reference / name).read_bytes(), (keep, name)
+    beyond = [i for i, k in enumerate(keys) if beyond_grid(k)]
+    assert len(beyond) >= 3
+    keep = {"grid": 4, "first beyond": beyond[0] + 1, "last beyond": beyond[-1] + 1}[cut]
+    out = cut_and_resume(path, reference, tmp_path, keep)
+    for name in OUTPUTS:
+        assert (out / name).read_bytes() == (reference / name).read_bytes(), (keep, name)
 
 
 def test_killed_mid_extension_and_resumed(extended, tmp_path):
     path, reference = extended
     small = tmp_path / "small.yaml"
-    small.write_text(_only_subject_4(path.read_text()))
+    small.write_text(_only_subject(path.read_text(), 3))
     out = tmp_path / "killed"
     cmd = [sys.executable, "-m", "orchestrator.ui.cli", "study", str(small), "--out", str(out), "--quiet",
            "--workers", "1"]
@@ -180,8 +187,7 @@ def test_killed_mid_extension_and_resumed(extended, tmp_path):
                             stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 300
-        while not [p for p in (out / "trials").glob("*-practice-g*.json")
-                   if p.stem.split("-g")[1].split("-")[0] not in ("1.5", "6.0", "24.0", "96.0")]:
+        while not [p for p in (out / "trials").glob("*-practice-g*.json") if beyond_grid(p.stem)]:
             assert proc.poll() is None, "the study ended before it could be killed"
             assert time.monotonic() < deadline
             time.sleep(0.05)
@@ -197,9 +203,10 @@ def test_killed_mid_extension_and_resumed(extended, tmp_path):
         assert (out / name).read_bytes() == (reference / name).read_bytes(), name
 
 
-def _only_subject_4(text: str) -> str:
+def _only_subject(text: str, sid: int) -> str:
     head, subjects = text.split("subjects:\n", 1)
-    return head + "subjects:\n  - id: 4" + subjects.split("  - id: 4", 1)[1]
+    block = subjects.split(f"  - id: {sid}\n", 1)[1].split("  - id:", 1)[0]
+    return head + f"subjects:\n  - id: {sid}\n" + block
 
 
 # --- default studies ----------------------------------------------------------------------------------
