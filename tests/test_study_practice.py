@@ -130,10 +130,14 @@ def test_a_failed_top_gain_is_retried_before_a_failing_gain_is_chosen(tmp_path):
     assert choice.retried[0][0] == 0 and choice.retried[0][1].completed == 1
     # 96 is comfortable on its retry, the top: one step up, whose trials fail like the grid's (index 1)
     assert rounds[2].gains == (192.0,) and choice.gain == 96.0 and choice.comfortable
-    # without retry_top: no retry, and no comfortable gain is found
+    # without retry_top: no retry, no comfortable gain, and no step outward from a choice by failures alone
     s = study(tmp_path, extend="{max_steps: 1, max_trials: 100, retry_top: false}")
     rounds, choice = s.practice_search(FB, results(s, FB, lambda g: 100 / g, fails=lambda g, i: i == 1)[0])
-    assert not any(r.retry for r in rounds) and not choice.comfortable
+    assert len(rounds) == 1 and not choice.comfortable and choice.stop == "uncomfortable"
+    # every gain times out, the retry too: the tie goes to the lowest gain, and the search stays there
+    s = study(tmp_path, extend="{max_steps: 2, max_trials: 100}")
+    rounds, choice = s.practice_search(FB, results(s, FB, lambda g: 1.0, fails=lambda g, i: True)[0])
+    assert [r.retry for r in rounds] == [False, True] and (choice.gain, choice.stop) == (12.0, "uncomfortable")
 
 
 def test_the_rounds_are_rebuilt_from_what_is_stored_in_the_same_order(tmp_path):

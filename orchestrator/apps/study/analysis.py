@@ -700,7 +700,9 @@ def _report_gains(study: "Study", combos: Sequence[CombinationRow], figures: dic
 
 
 _STOPS = {"steps": "budget ran out ({n} of {max_steps} steps)", "trials": "budget ran out ({used} of {max_trials} "
-          "extra trials)", "floor": "the next gain down is below the floor ({floor:g})"}
+          "extra trials)", "floor": "the next gain down is below the floor ({floor:g})",
+          "uncomfortable": "no gain practised was comfortable: the search steps outward only from a comfortable "
+          "choice"}
 
 
 def _report_extension(study: "Study", choices: Sequence["GainChoice"]) -> list[str]:

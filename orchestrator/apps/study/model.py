@@ -389,7 +389,8 @@ class GainChoice:
     """With ``practice.extend``: (round, score) of each first attempt a retry replaced."""
     stop: str = ""
     """With ``practice.extend`` and the gain at an end of what was practised, why the search stopped there:
-    'steps' or 'trials' (the budget ran out), 'floor' (the next gain down is below ``floor``)."""
+    'steps' or 'trials' (the budget ran out), 'floor' (the next gain down is below ``floor``), 'uncomfortable'
+    (no gain practised was comfortable: the search steps outward only from a comfortable choice)."""
 
 
 def _score(gain: float, summaries: list[dict[str, Any]]) -> CandidateScore:
@@ -408,7 +409,8 @@ def choose_gain(combo: Combination, practice: dict[float, list[dict[str, Any]]])
 
 # --- the gain search beyond the grid (practice.extend) ---------------------------------------------
 EXTEND_RULE = (
-    "Then the search brackets: while the chosen gain is the highest (lowest) gain practised, the pilot practises "
+    "Then the search brackets: while the chosen gain is comfortable and the highest (lowest) gain practised, the "
+    "pilot practises "
     "the next gain outward, {factor:g} times the highest (1/{factor:g} of the lowest, not below {floor}), on the "
     "same practice seeds, and chooses again by the same rule among every gain practised; at most {max_steps} "
     "such step(s) and {max_trials} extra practice trial(s) per combination.{retry}"
@@ -512,6 +514,8 @@ def _next_round(study: Study, ext: Extension, combo: Combination, rounds: list[P
         return PracticeRound(len(rounds), (top,), tuple(range(n + 1, 2 * n + 1)), retry=True)
     if choice.gain not in (top, low):
         return ""
+    if not choice.comfortable:      # failures alone (all tied, say: every gain timed out) point nowhere
+        return "uncomfortable"
     new = [top * ext.factor] if choice.gain == top else []
     if choice.gain == low and low / ext.factor >= ext.floor.get(combo.mapping, 0.0):
         new.append(low / ext.factor)
