@@ -7,6 +7,10 @@ For every combination (subject, section, mapping, test) the pilot first practise
 every candidate gain on the same practice targets and keeps one by ``GAIN_RULE``; then the gain
 is fixed and the measured trials follow, each on its own seeded random target.
 
+Two options, off by default (docs/study.md): ``pairing: sections`` leaves the section out of the
+seeds, so LISA-on and LISA-off trials pair up; ``practice.extend`` makes the practice a search in
+rounds (``practice_search``) that steps outward from a grid end while the choice sits there.
+
 Every trial is one run of a scenario generated from the study's per-combination scenario file
 (``TrialSpec``). Its seed is derived from the study seed and the trial's identity (never from the
 order it ran in), so a trial's result is the same whichever process, pool or cluster ran it.
@@ -177,7 +181,8 @@ class Study:
     chains: dict[Combination, "Chain"] = field(repr=False)
     refs: dict[Combination, dict[str, str]] = field(repr=False)   # component -> built-in FMU name
     pairing: str = "none"
-    """'sections': a trial's seed leaves the section out, so LISA-on and LISA-off trials pair up (``PAIRING_RULE``)."""
+    """'sections': a trial's seed leaves the section out (its key says ``-paired-``), so the LISA-on and LISA-off
+    trials of the same index meet the same target and noise."""
     extend: "Extension | None" = None
     """The gain search beyond the grid (``EXTEND_RULE``); None: the grid only."""
 
@@ -422,13 +427,6 @@ RETRY_RULE = (
     "failed, is tried once more on as many fresh practice trials (the next indices' seeds) and scored on those "
     "alone: a fall at the top of the range may be chance, a timeout at its bottom is not."
 )
-
-PAIRING_RULE = (
-    "Paired sections (`pairing: sections`): a trial's seed leaves the section out, `derive_seed(seed, 'subject', "
-    "id, 'paired', mapping, test, phase, index)`, so the LISA-on and LISA-off trials of the same index meet the "
-    "same target and the same noise; the trial keys say `-paired-`."
-)
-
 
 @dataclass(frozen=True)
 class Extension:
