@@ -145,6 +145,14 @@ def test_the_search_extends_from_a_grid_end_and_stops_at_the_budget(extended):
             assert "budget ran out" in report
 
 
+def test_a_pool_gives_the_same_bytes_with_the_search(extended, tmp_path):
+    path, reference = extended
+    run = run_study(load_study(path).subset([3]), tmp_path / "pool", workers=2, progress=False)
+    assert run.ran == run.total == len(rows(reference / "trials.csv"))
+    for name in OUTPUTS:
+        assert (tmp_path / "pool" / name).read_bytes() == (reference / name).read_bytes(), name
+
+
 def cut_and_resume(path: Path, reference: Path, tmp: Path, keep: int) -> Path:
     """A folder holding the reference run's first ``keep`` finished trials (as a kill after them leaves it),
     run again: what it writes."""
