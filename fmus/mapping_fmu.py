@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 
 from fmus.base import TeleopSlave
-from fmus.models.mapping import FB, TeleopMapping, default_k_hmi
+from fmus.models.mapping import FB, TeleopMapping, default_k_hmi, k_hmi_scale
 
 
 class Mapping(TeleopSlave):
@@ -20,8 +20,11 @@ class Mapping(TeleopSlave):
         self.parameter("robot_max_tilt", 20.0, "deg", "Robot tilt limit; K_HMI gives force_max at this human tilt")
         self.parameter("lisa", False, None, "LISA on: command the force-feedback spring force; off: command zero")
         self.parameter("force_max", 100.0, "N", "LISA's maximum force, reached at robot_max_tilt of human tilt")
-        self.calculated_parameter("k_hmi", "N/m", "Spring stiffness K_HMI = force_max / (h_H tan(robot_max_tilt))",
-                                  init_deps=("human_height", "robot_max_tilt", "force_max"))
+        self.parameter("k_hmi_scale", 1.0, "1", "Scale of LISA's spring K_HMI (>= 0; 0: no spring); force_max "
+                                                "still caps the force")
+        self.calculated_parameter("k_hmi", "N/m", "Spring stiffness K_HMI = k_hmi_scale force_max / "
+                                                  "(h_H tan(robot_max_tilt))",
+                                  init_deps=("human_height", "robot_max_tilt", "force_max", "k_hmi_scale"))
         self.input("back_x_measured", 0.0, "m", "x_H as LISA measures it: the person's back at CoM height, HMI frame")
         self.input("cop_x_measured", 0.0, "m", "Human CoP p_H as the forceplate measures it, HMI frame")
         self.input("robot_x", 0.0, "m", "Robot CoM x_R, world frame")
@@ -36,7 +39,9 @@ class Mapping(TeleopSlave):
         self.output("pos_cmd", "m", "FB: position command, the integral of vel_cmd (x_R under FF)", init_deps=deps)
 
     def build_model(self, dt: float) -> None:
-        self.k_hmi = default_k_hmi(self.human_height, self.force_max, self.robot_max_tilt)
+        # x * 1.0 is x for every float (-0.0, inf and NaN included): the default scale keeps today's bytes.
+        self.k_hmi = default_k_hmi(self.human_height, self.force_max, self.robot_max_tilt) * k_hmi_scale(
+            self.k_hmi_scale, "mapping.k_hmi_scale")
         self.model = TeleopMapping(dt, mapping=self.mapping, k_fb=self.gain, k_ff=self.gain, zeta=self.zeta,
                                    human_height=self.human_height, robot_height=self.robot_height,
                                    lisa=self.lisa, k_hmi=self.k_hmi,

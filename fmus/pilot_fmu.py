@@ -34,6 +34,8 @@ class Pilot(TeleopSlave):
         self.parameter("seed", 0, None, "Seed of the motor noise")
         self.parameter("lisa_on", False, None, "OFC: the subject knows LISA's spring is on (the paper's "
                                                "LISA-on section); its internal model then holds the spring")
+        self.parameter("k_hmi_scale", 1.0, "1", "OFC: the scale of LISA's spring the subject practised with "
+                                                "(the Mapping's k_hmi_scale; its internal model holds that spring)")
         self.parameter("cop_tau", 0.04, "s", "OFC: the body's CoP lag, as the subject's internal model has it")
         self.parameter("lean_tau", 0.15, "s", "OFC: the body's lean lag, as the subject's internal model has it")
         self.parameter("lean_max", 0.25, "m", "OFC: the body's largest lean")
@@ -73,7 +75,8 @@ class Pilot(TeleopSlave):
         elif self.model == "ofc":
             self.model_ = OfcPilot(dt, style, **common, lisa_on=bool(self.lisa_on), cop_tau=self.cop_tau,
                                    lean_tau=self.lean_tau, lean_max=self.lean_max,
-                                   support_lo=self.support_lo, support_hi=self.support_hi)
+                                   support_lo=self.support_lo, support_hi=self.support_hi,
+                                   k_hmi_scale=self.k_hmi_scale)
             self.step, self.publish = self._step_ofc, self._publish_ofc
         else:
             raise ValueError(f"Pilot.model must be one of {', '.join(MODELS)}; got {self.model!r}")

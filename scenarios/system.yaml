@@ -67,6 +67,9 @@ shared_parameters:
   cop_tau:        {value: 0.04, unit: s, to: [human.cop_tau, pilot.cop_tau]}
   lean_tau:       {value: 0.15, unit: s, to: [human.lean_tau, pilot.lean_tau]}
   lean_max:       {value: 0.25, unit: m, to: [human.lean_max, pilot.lean_max]}
+  # LISA's spring, scaled (a design sweep's knob), as the Mapping commands it and as the OFC pilot practised with it
+  k_hmi_scale:    {value: 1.0, to: [mapping.k_hmi_scale, pilot.k_hmi_scale],
+                   description: "scale of K_HMI; force_max still caps the force"}
 
 record:
   - task.target_x

@@ -10,7 +10,8 @@ Human tilt d_H = x_H - p_H, both as the HMI measures them.
 * Force feedback: a spring on the tilt, F = -K_HMI d_H on the human (it
   pushes the human back towards zero tilt), K_HMI such that LISA's 100 N
   maximum is reached at a human tilt angle equal to the robot's 20 deg tilt
-  limit: K_HMI = F_max / (h_H tan 20 deg).
+  limit: K_HMI = F_max / (h_H tan 20 deg). A design sweep scales it (``k_hmi_scale``, 1 by
+  default); F_max still caps the force.
 """
 from __future__ import annotations
 
@@ -38,6 +39,14 @@ def ff_cop(x_r: float, tilt_h: float, k_ff: float, h_r: float, h_h: float) -> fl
 def default_k_hmi(h_h: float, force_max: float = 100.0, tilt_max_deg: float = 20.0) -> float:
     """Spring stiffness giving ``force_max`` at a human tilt of ``tilt_max_deg``, N/m."""
     return force_max / (h_h * math.tan(math.radians(tilt_max_deg)))
+
+
+def k_hmi_scale(scale: float, name: str = "k_hmi_scale") -> float:
+    """``scale`` checked: a finite number >= 0 (0: no spring; a negative one would push the human over)."""
+    scale = float(scale)
+    if not (0.0 <= scale < math.inf):
+        raise ValueError(f"{name} must be a finite number >= 0 (1: LISA's spring as designed), got {scale!r}")
+    return scale
 
 
 def hmi_force(tilt_h: float, k_hmi: float, force_max: float) -> float:

@@ -46,6 +46,7 @@ from .estimation import DelayedKalman, weber_sd
 from .linalg import Matrix, block, c2d, eye, kalman_gain, lqr_gain, madd, matmul, transpose, van_loan, zeros
 from .lip import natural_frequency
 from .mapping import FB, default_k_hmi
+from .mapping import k_hmi_scale as mapping_k_hmi_scale
 from .noise import GaussianStream, OrnsteinUhlenbeck, derive_seed
 from .robot import max_tilt_offset
 
@@ -184,7 +185,8 @@ class OfcPilot:
     def __init__(self, dt: float, style: Any, *, mapping: int, gain: float, body_height: float,
                  body_mass: float, robot_height: float, robot_max_tilt_deg: float, home: float,
                  seed: int, lisa_on: bool, cop_tau: float, lean_tau: float, lean_max: float,
-                 support_lo: float, support_hi: float, lisa_force_max: float = 100.0) -> None:
+                 support_lo: float, support_hi: float, lisa_force_max: float = 100.0,
+                 k_hmi_scale: float = 1.0) -> None:
         s = style
         self.dt, self.style = dt, s
         self.mapping, self.gain = mapping, gain
@@ -194,7 +196,10 @@ class OfcPilot:
         self.w = w = natural_frequency(body_height)
         m = body_mass
         self.kappa = 1.0 if lisa_on else 0.0
-        k_hmi = default_k_hmi(body_height, lisa_force_max, robot_max_tilt_deg)
+        # The spring it practised with: LISA's, scaled as the Mapping scales it (x * 1.0 is x: the
+        # default keeps the pre-registered model's numbers).
+        k_hmi = default_k_hmi(body_height, lisa_force_max, robot_max_tilt_deg) * mapping_k_hmi_scale(
+            k_hmi_scale, "pilot.k_hmi_scale")
         self.k_hmi = k_hmi * self.kappa
         self.beta = self.k_hmi / (m * w * w)               # share of a held tilt the spring carries
         self.lisa_force_max = lisa_force_max
@@ -429,11 +434,15 @@ class OfcPilot:
         if not self.kappa:
             return min(d_off, lean_max)
         m_w2 = mass * self.w * self.w
-        d_sat = self.lisa_force_max / self.k_hmi          # beyond it the spring gives no more
-        d_on = d_off / (1.0 - self.beta)
+        # A scaled spring (k_hmi_scale) may be none (k_hmi 0) or carry more than a held tilt
+        # (beta > 1 for a light subject at twice the spring: the lean is then |1 - beta| d, backwards).
+        # For 0 < beta < 1 these are the registered expressions, exactly.
+        slack = abs(1.0 - self.beta)
+        d_sat = self.lisa_force_max / self.k_hmi if self.k_hmi > 0.0 else math.inf   # beyond it no more force
+        d_on = d_off / slack if slack > 0.0 else math.inf
         if d_on > d_sat:                                  # q = d - F_max / (m w^2) there
             d_on = math.sqrt(d_off * d_off + (self.lisa_force_max / m_w2) ** 2)
-        return min(d_on, lean_max / (1.0 - self.beta))
+        return min(d_on, lean_max / slack if slack > 0.0 else math.inf)
 
     def _plan(self, e: float, v_target: float) -> tuple[float, float]:
         """(error shown to the LQR, closing speed the plan adds): see the governor in __init__."""
