@@ -6,8 +6,9 @@ import sys
 from pathlib import Path
 
 from ...apps.study.executors import StudyRunError
-from ...apps.study.model import StudyError, load_study
+from ...apps.study.model import StudyError, SweepStudy, load_study
 from ...apps.study.runner import run_study
+from ...apps.study.sweep import run_sweep
 from ...core.errors import Problem
 from ...engine.interrupt import EXIT_INTERRUPTED, Interrupted
 from ...formats.results import prepare_out_dir
@@ -24,9 +25,13 @@ def _cmd_study(args: argparse.Namespace) -> int:
     out = prepare_out_dir(Path(args.out) if args.out else Path("results") / f"study-{study.name}")
     print(f"study {study.name}: {len(study.subjects)} subjects, {len(study.combinations)} combinations, "
           f"{study.total_trials} trials -> {out}", file=sys.stderr)
+    if isinstance(study, SweepStudy):
+        print(f"sweep {study.name}: {len(study.points())} points, the whole study at each: "
+              + ", ".join(study.label(p) for p in study.points()), file=sys.stderr)
+    run = run_sweep if isinstance(study, SweepStudy) else run_study
     try:
-        result = run_study(study, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
-                           kernel=kernel)
+        result = run(study, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
+                     kernel=kernel)
     except StudyRunError as e:
         print(f"teleop study: {e}", file=sys.stderr)
         return 1
@@ -44,7 +49,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def register(sub: argparse._SubParsersAction) -> None:
     """The ``study`` command."""
     p = sub.add_parser("study", help="run a study (the paper's protocol) and write trials.csv, "
-                                     "combinations.csv, figures and report.md")
+                                     "combinations.csv, figures and report.md; a study with sweep: runs at "
+                                     "every point and writes sweep.csv, sweep.png and report.md")
     p.add_argument("study", help="study file (YAML), e.g. scenarios/study-paper.yaml")
     p.add_argument("--out", help="result folder (default: results/study-<name>); a folder with "
                                  "stored trials is resumed")

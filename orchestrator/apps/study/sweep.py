@@ -1,0 +1,212 @@
+"""Running a design sweep: the study at every point of its ``sweep:``, then sweep.csv, sweep.png, report.md.
+
+Each point is a study of its own (``SweepStudy.at``), run by ``runner.run_study`` into a folder of its
+own, ``<out>/<parameter>=<value>/``: its trials, tables, figures and report, resumed and checked like any
+study's (a point's trial keys and scenarios carry the value, so a point's folder refuses another point's
+trials). The seeds leave the value out, so every point meets the same targets and noise. Then the
+points' combinations.csv are gathered into sweep.csv, drawn in sweep.png and summed up in report.md.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import os
+import statistics
+import time
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Sequence
+
+from ...core.errors import Problem
+from .analysis import CombinationRow, cell_label, findings, read_csv
+from .model import SWEEP_RULE, StudyError, SweepStudy
+from .runner import StudyRun, run_study
+from .sweep_figure import write_sweep_figure
+
+SweepPoint = tuple[Any, ...]
+
+
+@dataclass
+class SweepRun:
+    out: Path
+    points: int
+    total: int
+    ran: int
+    reused: int
+    failures: int
+    seconds: float
+    executor: str
+
+
+@dataclass(frozen=True)
+class SweepRow:
+    """One line of sweep.csv: the point's values (one per parameter), then a line of its combinations.csv."""
+
+    values: SweepPoint
+    combination: CombinationRow
+
+
+def point_folder(study: SweepStudy, out: Path, point: SweepPoint) -> Path:
+    return Path(out) / study.label(point)
+
+
+def run_sweep(study: SweepStudy, out: Path, *, workers: int | None = None, scheduler: str | None = None,
+              progress: bool = True, kernel: str | None = None) -> SweepRun:
+    """Run every point's trials not yet stored under ``out`` (in the sweep's order), then the sweep's outputs.
+
+    The executor is the study's (``run_study``: serial, a pool of ``workers``, the Dask cluster at
+    ``scheduler``); the results do not depend on it, nor on how often the sweep was interrupted."""
+    out = Path(out)
+    if any((out / "trials").glob("*.json")):
+        raise StudyError([Problem(str(out / "trials"), f"{out} holds the trials of a study that is not a sweep "
+                                                       "(a sweep keeps each point's in a folder of its own): give "
+                                                       "another --out")])
+    t0 = time.perf_counter()
+    runs: list[StudyRun] = []
+    for point in study.points():
+        runs.append(run_study(study.at(point), point_folder(study, out, point), workers=workers,
+                              scheduler=scheduler, progress=progress, kernel=kernel))
+    write_sweep_outputs(study, out)
+    return SweepRun(out, len(runs), study.total_trials, sum(r.ran for r in runs), sum(r.reused for r in runs),
+                    sum(r.failures for r in runs), time.perf_counter() - t0, runs[-1].executor if runs else "")
+
+
+def sweep_rows(study: SweepStudy, out: Path) -> list[SweepRow]:
+    """Every point's combinations.csv, in the sweep's order (points as ``points()``, then the study's)."""
+    return [SweepRow(point, c) for point in study.points()
+            for c in read_csv(point_folder(study, out, point) / "combinations.csv", CombinationRow)]
+
+
+def _text(value: Any) -> str:
+    if value is None:
+        return ""
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def write_sweep_csv(study: SweepStudy, rows: Sequence[SweepRow], path: Path) -> None:
+    """sweep.csv: a column per swept parameter (named as the study file names it), then combinations.csv's."""
+    names = [f.name for f in fields(CombinationRow)]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow([*(a.parameter for a in study.sweep), *names])
+    for r in rows:
+        w.writerow([*(_text(v) for v in r.values), *(_text(getattr(r.combination, n)) for n in names)])
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(buf.getvalue(), encoding="ascii")
+    os.replace(tmp, path)
+
+
+def write_sweep_outputs(study: SweepStudy, out: Path) -> None:
+    """sweep.csv, sweep.png and report.md of a sweep whose points have all run."""
+    out = Path(out)
+    rows = sweep_rows(study, out)
+    write_sweep_csv(study, rows, out / "sweep.csv")
+    figure = write_sweep_figure(study, rows, out)
+    write_sweep_report(study, rows, figure, out)
+
+
+# --- report --------------------------------------------------------------------------------------------
+def _md_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    return "\n".join(lines + ["| " + " | ".join(str(x) for x in r) + " |" for r in rows])
+
+
+def _value_text(study: SweepStudy, point: SweepPoint) -> str:
+    return ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in point) if len(study.sweep) > 1 \
+        else (f"{point[0]:g}" if isinstance(point[0], float) else str(point[0]))
+
+
+def _cells(rows: Sequence[SweepRow]) -> list[tuple[str, str, str]]:
+    order = {"off": 0, "on": 1, "fb": 0, "ff": 1, "position": 0, "velocity": 1}
+    return sorted({(r.combination.lisa, r.combination.mapping, r.combination.test) for r in rows},
+                  key=lambda c: tuple(order[x] for x in c))
+
+
+def style_medians(rows: Sequence[SweepRow], attr: str = "normalized_completion_time"
+                  ) -> dict[tuple[str, tuple[str, str, str], SweepPoint], float]:
+    """(style, cell, point) -> the median of ``attr`` over the style's subjects (those with a value)."""
+    groups: dict[tuple[str, tuple[str, str, str], SweepPoint], list[float]] = {}
+    for r in rows:
+        c = r.combination
+        value = getattr(c, attr)
+        if value is not None:
+            groups.setdefault((c.style, (c.lisa, c.mapping, c.test), r.values), []).append(value)
+    return {k: statistics.median(v) for k, v in groups.items()}
+
+
+def best_points(study: SweepStudy, rows: Sequence[SweepRow]) -> dict[tuple[str, tuple[str, str, str]], SweepPoint]:
+    """(style, cell) -> the point with the shortest median normalised time (ties: the earlier point)."""
+    medians = style_medians(rows)
+    best: dict[tuple[str, tuple[str, str, str]], SweepPoint] = {}
+    for style in sorted({r.combination.style for r in rows}):
+        for cell in _cells(rows):
+            have = [p for p in study.points() if (style, cell, p) in medians]
+            if have:
+                best[(style, cell)] = min(have, key=lambda p: medians[(style, cell, p)])
+    return best
+
+
+def _report_best(study: SweepStudy, rows: Sequence[SweepRow]) -> list[str]:
+    medians, best = style_medians(rows), best_points(study, rows)
+    points, cells = study.points(), _cells(rows)
+    name = " x ".join(a.parameter for a in study.sweep)
+    parts = ["## The value with the shortest median normalised time, per style\n",
+             f"Per style and combination, the {name} at which the median over the style's subjects of the "
+             "normalised completion time (the Fitts fit at 4 m or 3 m/s) is shortest; then that median at every "
+             "value (s; '-': no subject of the style completed enough trials for a fit).\n"]
+    table = []
+    for style in sorted({r.combination.style for r in rows}):
+        for cell in cells:
+            if (style, cell) in best:
+                table.append((style.upper(), cell_label(cell).replace("\n", ", "),
+                              _value_text(study, best[(style, cell)]),
+                              *[("-" if (style, cell, p) not in medians else f"{medians[(style, cell, p)]:.2f}")
+                                for p in points]))
+    parts.append(_md_table(["style", "combination", f"best {name}", *[_value_text(study, p) for p in points]],
+                           table) + "\n")
+    counts: dict[tuple[str, SweepPoint], int] = {}
+    for (style, _), p in best.items():
+        counts[(style, p)] = counts.get((style, p), 0) + 1
+    for style in sorted({s for s, _ in counts}):
+        n = sum(k for (s, _), k in counts.items() if s == style)
+        ranked = sorted(((k, p) for (s, p), k in counts.items() if s == style), key=lambda kp: -kp[0])
+        parts.append(f"- {style.upper()}: best at " + "; ".join(f"{_value_text(study, p)} in {k} of {n}"
+                                                             for k, p in ranked) + " combinations.")
+    parts[-1] += "\n"
+    return parts
+
+
+def _report_findings(study: SweepStudy, rows: Sequence[SweepRow]) -> list[str]:
+    points = study.points()
+    per_point = [findings([r.combination for r in rows if r.values == p]) for p in points]
+    if not per_point or not per_point[0]:
+        return []
+    table = [(i, f.claim, *[found[i - 1].verdict for found in per_point]) for i, f in enumerate(per_point[0], 1)]
+    return ["## The paper's findings at each value\n",
+            "Each point's verdicts, as its own report.md gives them (with their numbers).\n",
+            _md_table(["#", "finding (paper)", *[_value_text(study, p) for p in points]], table) + "\n"]
+
+
+def write_sweep_report(study: SweepStudy, rows: Sequence[SweepRow], figure: str | None, out: Path) -> None:
+    points = study.points()
+    counted = [r.combination for r in rows]
+    parts = [f"# Sweep `{study.name}`\n", study.description.strip() + "\n" if study.description else "",
+             f"Study file: `{study.path.name}`. {len(points)} points, each the whole protocol: "
+             f"{len(study.subjects)} synthetic subjects, {len(study.combinations)} combinations, "
+             f"{study.at(points[0]).total_trials} trials per point, {study.total_trials} in all; "
+             f"{sum(c.completed for c in counted)} of {sum(c.trials for c in counted)} measured trials completed.\n",
+             "## The sweep\n", SWEEP_RULE + "\n",
+             _md_table(["parameter", "swept as", "sets", "values"],
+                       [(a.parameter, a.sets, ", ".join(a.targets), ", ".join(_text(v) for v in a.values))
+                        for a in study.sweep]) + "\n",
+             *_report_best(study, rows)]
+    if figure:
+        parts.append(f"![normalised time and max tilt against the value]({figure})\n")
+    parts += _report_findings(study, rows)
+    parts += ["## Points\n", "\n".join(f"- [{study.label(p)}]({study.label(p)}/report.md)" for p in points) + "\n",
+              "## Files\n\n`sweep.csv` (one row per point, subject and combination: the values, then the columns "
+              "of combinations.csv), `sweep.png`, and a folder per point with the study's own outputs "
+              "(trials.csv, combinations.csv, practice.csv, figures, report.md, trials/, journal.jsonl).\n"]
+    tmp = out / "report.md.part"
+    tmp.write_text("\n".join(p for p in parts if p != ""), encoding="utf-8")
+    os.replace(tmp, out / "report.md")
