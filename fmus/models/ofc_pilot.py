@@ -46,7 +46,7 @@ from .estimation import DelayedKalman, weber_sd
 from .linalg import Matrix, block, c2d, eye, kalman_gain, lqr_gain, madd, matmul, transpose, van_loan, zeros
 from .lip import natural_frequency
 from .mapping import FB, default_k_hmi
-from .mapping import k_hmi_scale as mapping_k_hmi_scale
+from .mapping import k_hmi_scale
 from .noise import GaussianStream, OrnsteinUhlenbeck, derive_seed
 from .robot import max_tilt_offset
 
@@ -171,6 +171,11 @@ HALF_TARGET = 0.25
 """Normalisation of the task error: the 0.5 m target's half width, m."""
 
 
+def _scale(scale: float) -> float:
+    """The scale of LISA's spring the subject practised with (``pilot.k_hmi_scale``, the Mapping's own)."""
+    return k_hmi_scale(scale, "pilot.k_hmi_scale")
+
+
 def _row(values: list[float]) -> tuple[float, ...]:
     return tuple(float(v) for v in values)
 
@@ -185,8 +190,7 @@ class OfcPilot:
     def __init__(self, dt: float, style: Any, *, mapping: int, gain: float, body_height: float,
                  body_mass: float, robot_height: float, robot_max_tilt_deg: float, home: float,
                  seed: int, lisa_on: bool, cop_tau: float, lean_tau: float, lean_max: float,
-                 support_lo: float, support_hi: float, lisa_force_max: float = 100.0,
-                 k_hmi_scale: float = 1.0) -> None:
+                 support_lo: float, support_hi: float, lisa_force_max: float = 100.0, k_hmi_scale: float = 1.0) -> None:
         s = style
         self.dt, self.style = dt, s
         self.mapping, self.gain = mapping, gain
@@ -196,10 +200,7 @@ class OfcPilot:
         self.w = w = natural_frequency(body_height)
         m = body_mass
         self.kappa = 1.0 if lisa_on else 0.0
-        # The spring it practised with: LISA's, scaled as the Mapping scales it (x * 1.0 is x: the
-        # default keeps the pre-registered model's numbers).
-        k_hmi = default_k_hmi(body_height, lisa_force_max, robot_max_tilt_deg) * mapping_k_hmi_scale(
-            k_hmi_scale, "pilot.k_hmi_scale")
+        k_hmi = default_k_hmi(body_height, lisa_force_max, robot_max_tilt_deg) * _scale(k_hmi_scale)  # x * 1.0 is x
         self.k_hmi = k_hmi * self.kappa
         self.beta = self.k_hmi / (m * w * w)               # share of a held tilt the spring carries
         self.lisa_force_max = lisa_force_max
