@@ -16,6 +16,7 @@ from pathlib import Path
 import pytest
 import yaml
 from conftest import ROOT, SCENARIOS
+from test_models import started
 
 from fmus.mapping_fmu import Mapping
 from fmus.models.mapping import default_k_hmi
@@ -69,27 +70,18 @@ def test_the_ofc_pilot_holds_the_scaled_spring():
             _ofc(bad)
 
 
-def _started(slave_class, **params):
-    s = slave_class(instance_name="test")
-    for k, v in params.items():
-        setattr(s, k, v)
-    s.enter_initialization_mode()
-    s.exit_initialization_mode()
-    return s
-
-
 def test_the_fmu_classes_take_the_scale():
-    k = _started(Mapping, lisa=True).k_hmi
+    k = started(Mapping, lisa=True).k_hmi
     for scale in (0.0, 0.5, 2.0):
-        m = _started(Mapping, lisa=True, k_hmi_scale=scale)
+        m = started(Mapping, lisa=True, k_hmi_scale=scale)
         assert m.k_hmi == k * scale
         for tilt in (0.01, 0.1, 1.0):        # a held tilt: the force scales with the spring until the cap
             m.back_x_measured, m.cop_x_measured = tilt, 0.0
             m.step(0.0, 0.001)
             assert m.force_cmd == max(-100.0, -(k * scale) * tilt), (scale, tilt)
-        pilot = _started(Pilot, model="ofc", lisa_on=True, k_hmi_scale=scale)
+        pilot = started(Pilot, model="ofc", lisa_on=True, k_hmi_scale=scale)
         assert pilot.model_.k_hmi == default_k_hmi(1.0) * scale
-    assert _started(Mapping, lisa=True, k_hmi_scale=2.0).force_cmd == 0.0
+    assert started(Mapping, lisa=True, k_hmi_scale=2.0).force_cmd == 0.0
 
 
 def _trace(tmp_path: Path, scale: float) -> tuple[dict[str, list[float]], dict]:

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 from ...core.errors import Problem
-from .analysis import CombinationRow, cell_label, findings, read_csv
+from .analysis import CombinationRow, _md_table, _text, cell_label, findings, read_csv
 from .figures import _finish, _subject_colors
 from .model import SWEEP_RULE, StudyError, SweepStudy
 from .runner import StudyRun, run_study
@@ -27,15 +27,10 @@ SweepPoint = tuple[Any, ...]
 
 
 @dataclass
-class SweepRun:
-    out: Path
-    points: int
-    total: int
-    ran: int
-    reused: int
-    failures: int
-    seconds: float
-    executor: str
+class SweepRun(StudyRun):
+    """A study run's figures summed over the points."""
+
+    points: int = 0
 
 
 @dataclass(frozen=True)
@@ -67,20 +62,15 @@ def run_sweep(study: SweepStudy, out: Path, *, workers: int | None = None, sched
         runs.append(run_study(study.at(point), point_folder(study, out, point), workers=workers,
                               scheduler=scheduler, progress=progress, kernel=kernel))
     write_sweep_outputs(study, out)
-    return SweepRun(out, len(runs), study.total_trials, sum(r.ran for r in runs), sum(r.reused for r in runs),
-                    sum(r.failures for r in runs), time.perf_counter() - t0, runs[-1].executor if runs else "")
+    return SweepRun(out, study.total_trials, sum(r.ran for r in runs), sum(r.reused for r in runs),
+                    sum(r.failures for r in runs), time.perf_counter() - t0, runs[-1].executor if runs else "",
+                    points=len(runs))
 
 
 def sweep_rows(study: SweepStudy, out: Path) -> list[SweepRow]:
     """Every point's combinations.csv, in the sweep's order (points as ``points()``, then the study's)."""
     return [SweepRow(point, c) for point in study.points()
             for c in read_csv(point_folder(study, out, point) / "combinations.csv", CombinationRow)]
-
-
-def _text(value: Any) -> str:
-    if value is None:
-        return ""
-    return repr(value) if isinstance(value, float) else str(value)
 
 
 def write_sweep_csv(study: SweepStudy, rows: Sequence[SweepRow], path: Path) -> None:
@@ -106,11 +96,6 @@ def write_sweep_outputs(study: SweepStudy, out: Path) -> None:
 
 
 # --- report --------------------------------------------------------------------------------------------
-def _md_table(header: Sequence[str], rows: Sequence[Sequence[Any]]) -> str:
-    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
-    return "\n".join(lines + ["| " + " | ".join(str(x) for x in r) + " |" for r in rows])
-
-
 def _value_text(study: SweepStudy, point: SweepPoint) -> str:
     return ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in point) if len(study.sweep) > 1 \
         else (f"{point[0]:g}" if isinstance(point[0], float) else str(point[0]))
