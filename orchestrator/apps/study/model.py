@@ -420,12 +420,14 @@ def with_sweep(study: Study, located: Located, sweep: Any) -> SweepStudy:
         raise StudyError(problems)
     swept = SweepStudy(**{f.name: getattr(study, f.name) for f in fields(study)}, sweep=tuple(axes))
     first = swept.at(swept.points()[0])
+    by_chain = {study.chains[c]: c for c in reversed(study.combinations)}     # one combination per base scenario
     with tempfile.TemporaryDirectory(prefix="teleop-sweep-check-") as tmp:
-        try:      # the loader's own check of a value (types, a shared parameter's owner)
-            load_scenario(materialise(first.practice_specs(first.combinations[0])[0], Path(tmp)))
-        except ScenarioError as e:
-            raise StudyError([Problem(axes[0].where, f"sweep at {first.label(first.point)}: {p.message}")
-                              for p in e.problems]) from None
+        for combo in by_chain.values():
+            try:      # the loader's own check of a value (types, a shared parameter's owner)
+                load_scenario(materialise(first.practice_specs(combo)[0], Path(tmp) / combo.key))
+            except ScenarioError as e:
+                raise StudyError([Problem(axes[0].where, f"sweep at {first.label(first.point)}, {combo.key}: "
+                                                         f"{p.message}") for p in e.problems]) from None
     return swept
 
 

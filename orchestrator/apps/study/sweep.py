@@ -119,15 +119,18 @@ def style_medians(rows: Sequence[SweepRow], attr: str = "normalized_completion_t
     return {k: statistics.median(v) for k, v in groups.items()}
 
 
-def best_points(study: SweepStudy, rows: Sequence[SweepRow]) -> dict[tuple[str, tuple[str, str, str]], SweepPoint]:
-    """(style, cell) -> the point with the shortest median normalised time (ties: the earlier point)."""
+def best_points(study: SweepStudy, rows: Sequence[SweepRow]
+                ) -> dict[tuple[str, tuple[str, str, str]], SweepPoint | None]:
+    """(style, cell) -> the point with the shortest median normalised time (ties: the earlier point); None
+    where the median is the same at every point (the LISA-off section of a spring sweep)."""
     medians = style_medians(rows)
-    best: dict[tuple[str, tuple[str, str, str]], SweepPoint] = {}
+    best: dict[tuple[str, tuple[str, str, str]], SweepPoint | None] = {}
     for style in sorted({r.combination.style for r in rows}):
         for cell in _cells(rows):
             have = [p for p in study.points() if (style, cell, p) in medians]
             if have:
-                best[(style, cell)] = min(have, key=lambda p: medians[(style, cell, p)])
+                same = len(have) > 1 and len({medians[(style, cell, p)] for p in have}) == 1
+                best[(style, cell)] = None if same else min(have, key=lambda p: medians[(style, cell, p)])
     return best
 
 
@@ -144,19 +147,22 @@ def _report_best(study: SweepStudy, rows: Sequence[SweepRow]) -> list[str]:
         for cell in cells:
             if (style, cell) in best:
                 table.append((style.upper(), cell_label(cell).replace("\n", ", "),
-                              _value_text(study, best[(style, cell)]),
+                              "the same at every value" if (b := best[(style, cell)]) is None else
+                              _value_text(study, b),
                               *[("-" if (style, cell, p) not in medians else f"{medians[(style, cell, p)]:.2f}")
                                 for p in points]))
     parts.append(_md_table(["style", "combination", f"best {name}", *[_value_text(study, p) for p in points]],
                            table) + "\n")
     counts: dict[tuple[str, SweepPoint], int] = {}
     for (style, _), p in best.items():
-        counts[(style, p)] = counts.get((style, p), 0) + 1
+        if p is not None:
+            counts[(style, p)] = counts.get((style, p), 0) + 1
     for style in sorted({s for s, _ in counts}):
         n = sum(k for (s, _), k in counts.items() if s == style)
         ranked = sorted(((k, p) for (s, p), k in counts.items() if s == style), key=lambda kp: -kp[0])
         parts.append(f"- {style.upper()}: best at " + "; ".join(f"{_value_text(study, p)} in {k} of {n}"
-                                                             for k, p in ranked) + " combinations.")
+                                                             for k, p in ranked)
+                     + " of the combinations whose time depends on the value.")
     parts[-1] += "\n"
     return parts
 
