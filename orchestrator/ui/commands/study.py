@@ -18,6 +18,10 @@ from ..arguments import checked_kernel, kernel_arg, positive_int
 def _cmd_study(args: argparse.Namespace) -> int:
     kernel = checked_kernel(args)
     study = load_study(args.study)
+    run = run_sweep if isinstance(study, SweepStudy) else run_study
+    if isinstance(study, SweepStudy):
+        print(f"sweep {study.name}: {len(study.points())} points, the whole study at each: "
+              + ", ".join(study.label(p) for p in study.points()), file=sys.stderr)
     if args.scheduler and args.workers:
         raise StudyError([Problem("--workers", "with --scheduler the cluster's workers run the trials: "
                                                "leave --workers out")])
@@ -25,10 +29,6 @@ def _cmd_study(args: argparse.Namespace) -> int:
     out = prepare_out_dir(Path(args.out) if args.out else Path("results") / f"study-{study.name}")
     print(f"study {study.name}: {len(study.subjects)} subjects, {len(study.combinations)} combinations, "
           f"{study.total_trials} trials -> {out}", file=sys.stderr)
-    if isinstance(study, SweepStudy):
-        print(f"sweep {study.name}: {len(study.points())} points, the whole study at each: "
-              + ", ".join(study.label(p) for p in study.points()), file=sys.stderr)
-    run = run_sweep if isinstance(study, SweepStudy) else run_study
     try:
         result = run(study, out, workers=args.workers, scheduler=args.scheduler, progress=not args.quiet,
                      kernel=kernel)
