@@ -1,0 +1,290 @@
+"""Running a design sweep: the study at every point of its ``sweep:``, then sweep.csv, sweep.png, report.md.
+
+Each point is a study of its own (``SweepStudy.at``), run by ``runner.run_study`` into a folder of its
+own, ``<out>/<parameter>=<value>/``: its trials, tables, figures and report, resumed and checked like any
+study's (a point's trial keys and scenarios carry the value, so a point's folder refuses another point's
+trials). The seeds leave the value out, so every point meets the same targets and noise. Then the
+points' combinations.csv are gathered into sweep.csv, drawn in sweep.png and summed up in report.md.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import os
+import statistics
+import time
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any, Sequence
+
+from ...core.errors import Problem
+from .analysis import CombinationRow, _md_table, _text, cell_label, findings, read_csv
+from .figures import _finish, _subject_colors
+from .model import SWEEP_RULE, StudyError, SweepStudy
+from .runner import StudyRun, run_study
+
+SweepPoint = tuple[Any, ...]
+
+
+@dataclass
+class SweepRun(StudyRun):
+    """A study run's figures summed over the points."""
+
+    points: int = 0
+
+
+@dataclass(frozen=True)
+class SweepRow:
+    """One line of sweep.csv: the point's values (one per parameter), then a line of its combinations.csv."""
+
+    values: SweepPoint
+    combination: CombinationRow
+
+
+def point_folder(study: SweepStudy, out: Path, point: SweepPoint) -> Path:
+    return Path(out) / study.label(point)
+
+
+def run_sweep(study: SweepStudy, out: Path, *, workers: int | None = None, scheduler: str | None = None,
+              progress: bool = True, kernel: str | None = None) -> SweepRun:
+    """Run every point's trials not yet stored under ``out`` (in the sweep's order), then the sweep's outputs.
+
+    The executor is the study's (``run_study``: serial, a pool of ``workers``, the Dask cluster at
+    ``scheduler``); the results do not depend on it, nor on how often the sweep was interrupted."""
+    out = Path(out)
+    if any((out / "trials").glob("*.json")):
+        raise StudyError([Problem(str(out / "trials"), f"{out} holds the trials of a study that is not a sweep "
+                                                       "(a sweep keeps each point's in a folder of its own): give "
+                                                       "another --out")])
+    t0 = time.perf_counter()
+    runs: list[StudyRun] = []
+    for point in study.points():
+        runs.append(run_study(study.at(point), point_folder(study, out, point), workers=workers,
+                              scheduler=scheduler, progress=progress, kernel=kernel))
+    write_sweep_outputs(study, out)
+    return SweepRun(out, study.total_trials, sum(r.ran for r in runs), sum(r.reused for r in runs),
+                    sum(r.failures for r in runs), time.perf_counter() - t0, runs[-1].executor if runs else "",
+                    points=len(runs))
+
+
+def sweep_rows(study: SweepStudy, out: Path) -> list[SweepRow]:
+    """Every point's combinations.csv, in the sweep's order (points as ``points()``, then the study's)."""
+    return [SweepRow(point, c) for point in study.points()
+            for c in read_csv(point_folder(study, out, point) / "combinations.csv", CombinationRow)]
+
+
+def write_sweep_csv(study: SweepStudy, rows: Sequence[SweepRow], path: Path) -> None:
+    """sweep.csv: a column per swept parameter (named as the study file names it), then combinations.csv's."""
+    names = [f.name for f in fields(CombinationRow)]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow([*(a.parameter for a in study.sweep), *names])
+    for r in rows:
+        w.writerow([*(_text(v) for v in r.values), *(_text(getattr(r.combination, n)) for n in names)])
+    tmp = path.with_name(path.name + ".part")
+    tmp.write_text(buf.getvalue(), encoding="ascii")
+    os.replace(tmp, path)
+
+
+def write_sweep_outputs(study: SweepStudy, out: Path) -> None:
+    """sweep.csv, sweep.png and report.md of a sweep whose points have all run."""
+    out = Path(out)
+    rows = sweep_rows(study, out)
+    write_sweep_csv(study, rows, out / "sweep.csv")
+    figure = write_sweep_figure(study, rows, out)
+    write_sweep_report(study, rows, figure, out)
+
+
+# --- report --------------------------------------------------------------------------------------------
+def _value_text(study: SweepStudy, point: SweepPoint) -> str:
+    return ", ".join(f"{v:g}" if isinstance(v, float) else str(v) for v in point) if len(study.sweep) > 1 \
+        else (f"{point[0]:g}" if isinstance(point[0], float) else str(point[0]))
+
+
+def _cells(rows: Sequence[SweepRow]) -> list[tuple[str, str, str]]:
+    order = {"off": 0, "on": 1, "fb": 0, "ff": 1, "position": 0, "velocity": 1}
+    return sorted({(r.combination.lisa, r.combination.mapping, r.combination.test) for r in rows},
+                  key=lambda c: tuple(order[x] for x in c))
+
+
+def style_medians(rows: Sequence[SweepRow], attr: str = "normalized_completion_time"
+                  ) -> dict[tuple[str, tuple[str, str, str], SweepPoint], float]:
+    """(style, cell, point) -> the median of ``attr`` over the style's subjects (those with a value)."""
+    groups: dict[tuple[str, tuple[str, str, str], SweepPoint], list[float]] = {}
+    for r in rows:
+        c = r.combination
+        value = getattr(c, attr)
+        if value is not None:
+            groups.setdefault((c.style, (c.lisa, c.mapping, c.test), r.values), []).append(value)
+    return {k: statistics.median(v) for k, v in groups.items()}
+
+
+def best_points(study: SweepStudy, rows: Sequence[SweepRow]
+                ) -> dict[tuple[str, tuple[str, str, str]], SweepPoint | None]:
+    """(style, cell) -> the point with the shortest median normalised time (ties: the earlier point); None
+    where the median is the same at every point (the LISA-off section of a spring sweep)."""
+    medians = style_medians(rows)
+    best: dict[tuple[str, tuple[str, str, str]], SweepPoint | None] = {}
+    for style in sorted({r.combination.style for r in rows}):
+        for cell in _cells(rows):
+            have = [p for p in study.points() if (style, cell, p) in medians]
+            if have:
+                same = len(have) > 1 and len({medians[(style, cell, p)] for p in have}) == 1
+                best[(style, cell)] = None if same else min(have, key=lambda p: medians[(style, cell, p)])
+    return best
+
+
+def _report_best(study: SweepStudy, rows: Sequence[SweepRow]) -> list[str]:
+    medians, best = style_medians(rows), best_points(study, rows)
+    points, cells = study.points(), _cells(rows)
+    name = " x ".join(a.parameter for a in study.sweep)
+    parts = ["## The value with the shortest median normalised time, per style\n",
+             f"Per style and combination, the {name} at which the median over the style's subjects of the "
+             "normalised completion time (the Fitts fit at 4 m or 3 m/s) is shortest; then that median at every "
+             "value (s; '-': no subject of the style completed enough trials for a fit).\n"]
+    table = []
+    for style in sorted({r.combination.style for r in rows}):
+        for cell in cells:
+            if (style, cell) in best:
+                table.append((style.upper(), cell_label(cell).replace("\n", ", "),
+                              "the same at every value" if (b := best[(style, cell)]) is None else
+                              _value_text(study, b),
+                              *[("-" if (style, cell, p) not in medians else f"{medians[(style, cell, p)]:.2f}")
+                                for p in points]))
+    parts.append(_md_table(["style", "combination", f"best {name}", *[_value_text(study, p) for p in points]],
+                           table) + "\n")
+    counts: dict[tuple[str, SweepPoint], int] = {}
+    for (style, _), p in best.items():
+        if p is not None:
+            counts[(style, p)] = counts.get((style, p), 0) + 1
+    for style in sorted({s for s, _ in counts}):
+        n = sum(k for (s, _), k in counts.items() if s == style)
+        ranked = sorted(((k, p) for (s, p), k in counts.items() if s == style), key=lambda kp: -kp[0])
+        parts.append(f"- {style.upper()}: best at " + "; ".join(f"{_value_text(study, p)} in {k} of {n}"
+                                                             for k, p in ranked)
+                     + " of the combinations whose time depends on the value.")
+    parts[-1] += "\n"
+    return parts
+
+
+def _report_findings(study: SweepStudy, rows: Sequence[SweepRow]) -> list[str]:
+    points = study.points()
+    per_point = [findings([r.combination for r in rows if r.values == p]) for p in points]
+    if not per_point or not per_point[0]:
+        return []
+    table = [(i, f.claim, *[found[i - 1].verdict for found in per_point]) for i, f in enumerate(per_point[0], 1)]
+    return ["## The paper's findings at each value\n",
+            "Each point's verdicts, as its own report.md gives them (with their numbers).\n",
+            _md_table(["#", "finding (paper)", *[_value_text(study, p) for p in points]], table) + "\n"]
+
+
+def write_sweep_report(study: SweepStudy, rows: Sequence[SweepRow], figure: str | None, out: Path) -> None:
+    points = study.points()
+    counted = [r.combination for r in rows]
+    parts = [f"# Sweep `{study.name}`\n", study.description.strip() + "\n" if study.description else "",
+             f"Study file: `{study.path.name}`. {len(points)} points, each the whole protocol: "
+             f"{len(study.subjects)} synthetic subjects, {len(study.combinations)} combinations, "
+             f"{study.at(points[0]).total_trials} trials per point, {study.total_trials} in all; "
+             f"{sum(c.completed for c in counted)} of {sum(c.trials for c in counted)} measured trials completed.\n",
+             "## The sweep\n", SWEEP_RULE + "\n",
+             _md_table(["parameter", "swept as", "sets", "values"],
+                       [(a.parameter, a.sets, ", ".join(a.targets), ", ".join(_text(v) for v in a.values))
+                        for a in study.sweep]) + "\n",
+             *_report_best(study, rows)]
+    if figure:
+        parts.append(f"![normalised time and max tilt against the value]({figure})\n")
+    parts += _report_findings(study, rows)
+    parts += ["## Points\n", "\n".join(f"- [{study.label(p)}]({study.label(p)}/report.md)" for p in points) + "\n",
+              "## Files\n\n`sweep.csv` (one row per point, subject and combination: the values, then the columns "
+              "of combinations.csv), `sweep.png`, and a folder per point with the study's own outputs "
+              "(trials.csv, combinations.csv, practice.csv, figures, report.md, trials/, journal.jsonl).\n"]
+    tmp = out / "report.md.part"
+    tmp.write_text("\n".join(p for p in parts if p != ""), encoding="utf-8")
+    os.replace(tmp, out / "report.md")
+
+
+# --- sweep.png -----------------------------------------------------------------------------------------
+# Normalised completion time and max tilt against the (first) swept parameter: one column per mapping x
+# test, a row per metric; a thin line per subject (its colour as in the study's figures, its style's
+# marker: LGLT circles, HGST squares), the median per style thick; LISA on solid, LISA off dotted. With
+# more than one swept parameter each value of the others gets a line of its own.
+METRICS = (("normalized_completion_time", "normalised completion\ntime (s)"),
+           ("max_tilt_mean", "max human tilt,\nmean (deg)"))
+MARKERS = {"lglt": "o", "hgst": "s"}
+SECTION_LINE = {"on": "-", "off": ":"}
+
+
+def _series(rows: Sequence[SweepRow], attr: str, cell: tuple[str, str], section: str
+            ) -> dict[tuple[Any, ...], list[tuple[Any, float | None]]]:
+    """(subject, style, values of the other parameters) -> [(x, value)] in the sweep's order."""
+    out: dict[tuple[Any, ...], list[tuple[Any, float | None]]] = {}
+    for r in rows:
+        c = r.combination
+        if (c.mapping, c.test) == cell and c.lisa == section:
+            out.setdefault((c.subject, c.style, r.values[1:]), []).append((r.values[0], getattr(c, attr)))
+    return out
+
+
+def _median_line(series: dict[tuple[Any, ...], list[tuple[Any, float | None]]], style: str, rest: tuple[Any, ...]
+                 ) -> tuple[list[Any], list[float]]:
+    by_x: dict[Any, list[float]] = {}
+    for (_, st, r), points in series.items():
+        if st == style and r == rest:
+            for x, y in points:
+                by_x.setdefault(x, [])
+                if y is not None:
+                    by_x[x].append(y)
+    xs = [x for x in by_x if by_x[x]]
+    return xs, [statistics.median(by_x[x]) for x in xs]
+
+
+def _panel(ax: Any, rows: Sequence[SweepRow], attr: str, cell: tuple[str, str], sections: Sequence[str],
+           colors: dict[int, Any]) -> None:
+    for section in sections:
+        series = _series(rows, attr, cell, section)
+        line = SECTION_LINE.get(section, "-")
+        for (subject, style, rest), points in series.items():
+            ax.plot([x for x, _ in points], [float("nan") if y is None else y for _, y in points], line,
+                    marker=MARKERS.get(style, "o"), color=colors[subject], lw=0.9, ms=4, alpha=0.7,
+                    label=f"S{subject} ({style.upper()})" if section == sections[-1] and not rest else None)
+        for style in sorted({st for _, st, _ in series}):
+            for rest in sorted({r for _, st, r in series if st == style}, key=repr):
+                xs, ys = _median_line(series, style, rest)
+                tail = f", {', '.join(map(str, rest))}" if rest else ""
+                ax.plot(xs, ys, line, marker=MARKERS.get(style, "o"), color="black", lw=2.8, ms=7,
+                        label=f"median {style.upper()}, LISA {section}{tail}")
+    ax.grid(alpha=0.3)
+    ax.tick_params(labelsize=7)
+
+
+def write_sweep_figure(study: SweepStudy, rows: Sequence[SweepRow], out: Path) -> str | None:
+    """sweep.png in ``out``; returns its file name (None: no combinations to draw)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not rows:
+        return None
+    order = {"fb": 0, "ff": 1, "position": 0, "velocity": 1}
+    cells = sorted({(r.combination.mapping, r.combination.test) for r in rows},
+                   key=lambda c: (order[c[0]], order[c[1]]))
+    sections = [s for s in ("off", "on") if any(r.combination.lisa == s for r in rows)]
+    colors = _subject_colors(sorted({r.combination.subject for r in rows}))
+    fig, axes = plt.subplots(len(METRICS), len(cells), figsize=(3.2 * len(cells) + 2.5, 2.8 * len(METRICS) + 0.8),
+                             squeeze=False, sharex=True)
+    for j, cell in enumerate(cells):
+        for i, (attr, ylabel) in enumerate(METRICS):
+            ax = axes[i][j]
+            _panel(ax, rows, attr, cell, sections, colors)
+            if i == 0:
+                ax.set_title(cell_label(("x", *cell)).split("\n")[1], fontsize=9)
+            if j == 0:
+                ax.set_ylabel(ylabel, fontsize=8)
+            if i == len(METRICS) - 1:
+                ax.set_xlabel(study.sweep[0].parameter, fontsize=8)
+    axes[0][-1].legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
+    axes[0][-1].text(1.02, -0.1, "LISA on: solid\nLISA off: dotted\nthick: the style's median", fontsize=6,
+                     transform=axes[0][-1].transAxes, va="top")
+    _finish(fig, f"Sweep {study.name}", out / "sweep.png")
+    return "sweep.png"
