@@ -45,8 +45,7 @@ from . import G
 from .estimation import DelayedKalman, weber_sd
 from .linalg import Matrix, block, c2d, eye, kalman_gain, lqr_gain, madd, matmul, transpose, van_loan, zeros
 from .lip import natural_frequency
-from .mapping import FB, default_k_hmi
-from .mapping import k_hmi_scale
+from .mapping import FB, default_k_hmi, k_hmi_scale
 from .noise import GaussianStream, OrnsteinUhlenbeck, derive_seed
 from .robot import max_tilt_offset
 
@@ -196,7 +195,7 @@ class OfcPilot:
         self.mapping, self.gain = mapping, gain
         self.home = home
         self.every = max(int(round(s.ofc_period / dt)), 1)
-        self.delta = delta = self.every * dt              # the update period actually used
+        self.delta = self.every * dt                      # the update period actually used
         self.w = w = natural_frequency(body_height)
         m = body_mass
         self.kappa = 1.0 if lisa_on else 0.0
@@ -211,6 +210,21 @@ class OfcPilot:
         half_foot = 0.5 * (support_hi - support_lo)
         self.p_rest = home
 
+        # The internal model and the two levels of control, built once (docs/preregistration.md 1.1-1.4).
+        a_b, b_b, c_tilt, c_dcm = self._body_model(m, cop_tau, lean_tau)
+        task = self._task_model(body_height, robot_height)
+        a_bd, b_bd, k2, g_ref = self._body_servo(a_b, b_b, c_tilt, c_dcm, q_s, half_foot, home)
+        self._body_estimator(a_b, b_b, a_bd, b_bd, c_tilt, body_height, m, q_s)
+        rate_scale = self._limits(body_height, robot_max_tilt_deg, lean_max, lean_tau, m, q_s)
+        self._task_lqr(a_b, b_b, c_tilt, task, k2, g_ref, q_s, rate_scale, body_height, lean_tau)
+        self._vision_estimator(task[3], body_height)
+        self._noise_streams(seed, dt)
+        self._reset_state(home)
+
+    def _body_model(self, m: float, cop_tau: float, lean_tau: float) -> tuple[Matrix, Matrix, list[float], list[float]]:
+        """The body's internal model (A, B), its tilt row and its force-corrected DCM row."""
+        s = self.style
+        w = self.w
         # ---- the body's internal model: x_b = (c, v, p, q, l), u = (p_cmd, l_cmd) -------------------
         km = self.k_hmi / m
         a_b = [[0.0, 1.0, 0.0, 0.0, 0.0],
@@ -222,7 +236,11 @@ class OfcPilot:
         c_tilt = [1.0, 0.0, -1.0, 1.0, 0.0]
         c_dcm = [1.0 - self.beta, 1.0 / w, self.beta, -self.beta, 0.0]
         self.c_tilt = _row(c_tilt)
+        return a_b, b_b, c_tilt, c_dcm
 
+    def _task_model(self, body_height: float, robot_height: float) -> tuple[Matrix, Matrix, list[float], float]:
+        """The task's internal model: (A, B, the robot tilt's row, its feedthrough from the body's tilt)."""
+        mapping, gain = self.mapping, self.gain
         # ---- the task's internal model (deviation coordinates; input = the body's tilt) -------------
         kfb, wr = gain, self.w_r
         if mapping == FB:
@@ -235,8 +253,13 @@ class OfcPilot:
             a_t = [[0.0, 1.0], [0.0, 0.0]]
             b_t = [[0.0], [-G * gain / body_height]]
             c_rtilt_t, d_rtilt = [0.0, 0.0], gain * robot_height / body_height
-        nt = len(a_t)
+        return a_t, b_t, c_rtilt_t, d_rtilt
 
+    def _body_servo(self, a_b: Matrix, b_b: Matrix, c_tilt: list[float], c_dcm: list[float], q_s: float,
+                    half_foot: float, home: float) -> tuple[Matrix, Matrix, Matrix, Matrix]:
+        """Level 2: the body's servo LQR on a tilt reference; returns (A_d, B_d, K2, the reference's input gain)."""
+        s = self.style
+        delta = self.delta
         # ---- level 2: body servo LQR --------------------------------------------------------------
         a_bd, b_bd = c2d(a_b, b_b, delta)
         rows = [  # (weight, state row, input row): cost sum w (h x + g u)^2 per second
@@ -257,7 +280,13 @@ class OfcPilot:
         self.u_rest = _row([home, 0.0])
         gx = [[x] for x in self.x_per_tilt]
         g_ref = madd([[u] for u in self.u_per_tilt], matmul(k2, gx))           # u = g_ref dref - K2 x~
+        return a_bd, b_bd, k2, g_ref
 
+    def _body_estimator(self, a_b: Matrix, b_b: Matrix, a_bd: Matrix, b_bd: Matrix, c_tilt: list[float],
+                        body_height: float, m: float, q_s: float) -> None:
+        """The body's senses and their delayed steady-state Kalman filter (one gain set per touch force level)."""
+        s = self.style
+        delta = self.delta
         # ---- estimation: body -----------------------------------------------------------------------
         t_obs = s.ofc_obs_time
         k_ac = s.ofc_acuity
@@ -304,7 +333,11 @@ class OfcPilot:
         p_post = _posterior(gains[i_typ][1], c_b, gains[i_typ][0])
         self.sd_tilt_estimate = math.sqrt(max(_quad(c_tilt, p_post), 0.0))
 
-
+    def _limits(self, body_height: float, robot_max_tilt_deg: float, lean_max: float, lean_tau: float, m: float,
+                q_s: float) -> float:
+        """The tilt the person accepts, the robot's limits; returns the tilt rate's scale."""
+        s = self.style
+        mapping, gain = self.mapping, self.gain
         # ---- the tilt the person accepts (time against effort) and the robot's limits -------------
         self.tilt_fwd = self._cruise_tilt(s.tilt_forward, m, lean_max)
         self.tilt_back = self._cruise_tilt(s.tilt_back, m, lean_max)
@@ -319,7 +352,16 @@ class OfcPilot:
             # the neuromuscular and lean lags (asked faster, the lean would jerk LISA's carriage).
             rate_scale = q_s / (s.motor_lag + lean_tau)
             self.rate_max = rate_scale
+        return rate_scale
 
+    def _task_lqr(self, a_b: Matrix, b_b: Matrix, c_tilt: list[float],
+                  task: tuple[Matrix, Matrix, list[float], float], k2: Matrix, g_ref: Matrix, q_s: float,
+                  rate_scale: float, body_height: float, lean_tau: float) -> None:
+        """Level 1: the task LQR through the level-2 body, the reference governor and the braking plan."""
+        s = self.style
+        delta, mapping, gain, wr = self.delta, self.mapping, self.gain, self.w_r
+        a_t, b_t, c_rtilt_t, d_rtilt = task
+        nt = len(a_t)
         # ---- level 1: task LQR through the level-2 body; the tilt asked for is a state, its rate
         #      the choice (so the limits above are known to the plan, not only clipped)
         a_j = block([[a_b, zeros(5, nt)], [matmul(b_t, [c_tilt]), a_t]])
@@ -370,6 +412,11 @@ class OfcPilot:
             a_plan = G * gain * min(self.tilt_fwd, self.tilt_back, self.ff_tilt_max) / body_height
         self.a_brake = s.ofc_brake_share * a_plan
 
+    def _vision_estimator(self, d_rtilt: float, body_height: float) -> None:
+        """Vision of the display and its delayed steady-state Kalman filter."""
+        s = self.style
+        delta, mapping, gain, t_obs = self.delta, self.mapping, self.gain, s.ofc_obs_time
+        kfb, wr = gain, self.w_r
         # ---- estimation: vision ----------------------------------------------------------------------
         if mapping == FB:
             # absolute: (e, e_v, s, v_T); input d; seen: e, e_v, robot tilt
@@ -398,6 +445,10 @@ class OfcPilot:
         self.visual_filter = DelayedKalman(a_vd, [[x[0]] for x in b_vd], c_v, [lv], self.n_visual,
                                            x0=[0.0] * nv, u0=[0.0], feedthrough=self.d_v)
 
+    def _noise_streams(self, seed: int, dt: float) -> None:
+        """The random streams and the per-sample noise of every sense."""
+        s = self.style
+        delta, t_obs = self.delta, s.ofc_obs_time
         # ---- noise streams: one per sense and one for the muscles, so that one sense's parameters
         #      never shift another's draws (LISA-off runs ignore the touch stream entirely)
         self._body_normal = GaussianStream(derive_seed(seed, "ofc-body")).next
@@ -413,6 +464,8 @@ class OfcPilot:
         self.vis_pos = (s.ofc_vis_pos_floor * root, s.ofc_vis_pos_weber * root)
         self.vis_vel = (s.ofc_vis_vel_floor * root, s.ofc_vis_vel_jnd / math.sqrt(2.0) * root)
 
+    def _reset_state(self, home: float) -> None:
+        """The state before the first step."""
         # ---- state ------------------------------------------------------------------------------------
         self._tick = 0
         self._e_prev: float | None = None
