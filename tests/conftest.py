@@ -2,8 +2,12 @@
 from __future__ import annotations
 
 import os
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
+from typing import Callable
 
 import pytest
 
@@ -72,3 +76,24 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
         if item.path.name not in SPREAD:
             item.add_marker(pytest.mark.xdist_group(item.path.stem))
+
+
+def study_command(study: Path, out: Path, *extra: str) -> list[str]:
+    """``teleop study`` as a subprocess command line, quiet."""
+    return [sys.executable, "-m", "orchestrator.ui.cli", "study", str(study), "--out", str(out), "--quiet", *extra]
+
+
+def kill_study_when(cmd: list[str], ready: Callable[[], bool], timeout: float = 300.0) -> None:
+    """Run the study ``cmd`` in a session of its own and SIGKILL the session (the command and its pool
+    workers) as soon as ``ready()``: a crash at a chosen moment, for the resume tests."""
+    proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + timeout
+        while not ready():
+            assert proc.poll() is None, "the study ended before it could be killed"
+            assert time.monotonic() < deadline, f"the study was not ready to be killed after {timeout:.0f} s"
+            time.sleep(0.05)
+    finally:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()

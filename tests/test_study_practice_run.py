@@ -4,16 +4,12 @@ from __future__ import annotations
 
 import csv
 import json
-import os
 import shutil
-import signal
 import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
-from conftest import ROOT, SCENARIOS
+from conftest import ROOT, SCENARIOS, kill_study_when, study_command
 
 from orchestrator.apps.study.model import StudyError, load_study
 from orchestrator.apps.study.runner import run_study
@@ -189,19 +185,8 @@ def test_killed_mid_extension_and_resumed(extended, tmp_path):
     small = tmp_path / "small.yaml"
     small.write_text(_only_subject(path.read_text(), 3))
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "orchestrator.ui.cli", "study", str(small), "--out", str(out), "--quiet",
-           "--workers", "1"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 300
-        while not [p for p in (out / "trials").glob("*-practice-g*.json") if beyond_grid(p.stem)]:
-            assert proc.poll() is None, "the study ended before it could be killed"
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
+    cmd = study_command(small, out, "--workers", "1")
+    kill_study_when(cmd, lambda: any(beyond_grid(p.stem) for p in (out / "trials").glob("*-practice-g*.json")))
     stored = len(list((out / "trials").glob("*.json")))
     assert not (out / "trials.csv").exists() and stored < len(rows(reference / "trials.csv"))
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)

@@ -5,15 +5,12 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import signal
 import subprocess
-import sys
-import time
 import zipfile
 from pathlib import Path
 
 import pytest
-from conftest import ROOT, SCENARIOS
+from conftest import ROOT, SCENARIOS, kill_study_when, study_command
 
 from orchestrator.apps.study.cluster import loopback_cluster
 from orchestrator.apps.study.executors import StudyRunError
@@ -74,22 +71,12 @@ def test_dask_cluster_of_two_worker_processes_gives_the_same_bytes(serial, tmp_p
 
 
 def _study_cmd(out: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "orchestrator.ui.cli", "study", str(SMOKE), "--out", str(out), "--quiet", *extra]
+    return study_command(SMOKE, out, *extra)
 
 
 def test_killed_partway_and_resumed(serial, tmp_path):
     out = tmp_path / "killed"
-    proc = subprocess.Popen(_study_cmd(out, "--workers", "2"), cwd=ROOT, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 300
-        while len(list((out / "trials").glob("*.json"))) < 5:
-            assert proc.poll() is None, "the study ended before it could be killed"
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)      # the command, its pool workers: the session it leads
-        proc.wait()
+    kill_study_when(_study_cmd(out, "--workers", "2"), lambda: len(list((out / "trials").glob("*.json"))) >= 5)
     before = {p.name: p.read_bytes() for p in (out / "trials").glob("*.json")}
     assert 5 <= len(before) < 20
     assert not (out / "trials.csv").exists()

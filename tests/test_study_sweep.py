@@ -4,18 +4,14 @@ on Dask and after a kill."""
 from __future__ import annotations
 
 import math
-import os
 import re
 import shutil
-import signal
 import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
 import yaml
-from conftest import ROOT, SCENARIOS
+from conftest import ROOT, SCENARIOS, kill_study_when, study_command
 from test_models import started
 
 from fmus.mapping_fmu import Mapping
@@ -280,19 +276,8 @@ def _stored(out: Path) -> list[Path]:
 @pytest.mark.slow
 def test_a_sweep_killed_partway_resumes_to_the_same_bytes(serial, tmp_path):
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "orchestrator.ui.cli", "study", str(SMOKE), "--out", str(out), "--quiet",
-           "--workers", "2"]
-    proc = subprocess.Popen(cmd, cwd=ROOT, start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    try:
-        deadline = time.monotonic() + 300
-        while len(_stored(out)) < 10:         # past the first point: the kill lands in the second
-            assert proc.poll() is None, "the sweep ended before it could be killed"
-            assert time.monotonic() < deadline
-            time.sleep(0.05)
-    finally:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
+    cmd = study_command(SMOKE, out, "--workers", "2")
+    kill_study_when(cmd, lambda: len(_stored(out)) >= 10)   # past the first point: the kill lands in the second
     before = {p.relative_to(out): p.read_bytes() for p in _stored(out)}
     assert 10 <= len(before) < 16 and not (out / "sweep.csv").exists()
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=600)
