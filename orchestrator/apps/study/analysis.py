@@ -482,13 +482,16 @@ class _Findings:
                        "subjects 3 and 7 (sec. V-B, Fig. 8)", verdict,
                        f"every HGST gain above every LGLT gain in {k} of {n} combinations; " + "; ".join(per_map))
 
+    def hgst_below(self, attr: str, claim: str, where: str, what: str, means_label: str) -> Finding:
+        """A finding that the HGST subjects' ``attr`` is below the LGLT subjects' in most combinations."""
+        k, n, means = self.style_cells(attr, lower=True)
+        return Finding(claim, where, _most(k, n) if self.both_styles() else "n/a",
+                       f"every HGST {what} below every LGLT one in {k} of {n} combinations; {means_label}: {means}")
+
     def tilts(self) -> Finding:
         """4: HGST tilted less."""
-        k, n, means = self.style_cells("max_tilt_mean", lower=True)
-        return Finding("HGST subjects tilted less than LGLT subjects in most combinations",
-                       "subjects 3 and 7 (sec. V-B, Fig. 7c)", _most(k, n) if self.both_styles() else "n/a",
-                       f"every HGST mean max tilt below every LGLT one in {k} of {n} combinations; "
-                       f"mean max tilt (deg): {means}")
+        return self.hgst_below("max_tilt_mean", "HGST subjects tilted less than LGLT subjects in most combinations",
+                               "subjects 3 and 7 (sec. V-B, Fig. 7c)", "mean max tilt", "mean max tilt (deg)")
 
     def tilt_change(self) -> Finding:
         """5: LGLT tilted more with LISA on; HGST did not."""
@@ -547,11 +550,9 @@ class _Findings:
 
     def forces(self) -> Finding:
         """9: HGST smaller normalised LISA force."""
-        k, n, means = self.style_cells("max_force_mean", lower=True)
-        return Finding("HGST subjects had smaller max normalised LISA forces than LGLT subjects",
-                       "sec. V-D, Fig. 7d", _most(k, n) if self.both_styles() else "n/a",
-                       f"every HGST mean below every LGLT one in {k} of {n} combinations; mean (fraction of body "
-                       f"weight): {means}")
+        return self.hgst_below("max_force_mean",
+                               "HGST subjects had smaller max normalised LISA forces than LGLT subjects",
+                               "sec. V-D, Fig. 7d", "mean", "mean (fraction of body weight)")
 
     def lisa_off_force(self) -> Finding:
         """10: LISA off: max normalised force ~1-2.3 %."""
