@@ -46,7 +46,16 @@ def fmu_env(*args: str, env: dict[str, str] | None = None) -> dict:
 
 def ecos(path: Path, cwd: Path, stop: float, env: dict[str, str], *extra: str) -> subprocess.CompletedProcess:
     """ecos's C++ program: run an .ssp or .fmu, write <name>.csv in ``cwd``."""
-    cmd = [str(ecos_binaries()["ecos"]), "simulate", "--path", str(path), "--stepSize", "0.001",
+    program = ecos_binaries()["ecos"]
+    # ecos_binaries put PyPI's libtbb on LD_LIBRARY_PATH (and an unzip shim on PATH, where the machine has
+    # none) in this process: whether an earlier test already did decides nothing, ``env`` gets them too.
+    env = dict(env)
+    for var in ("LD_LIBRARY_PATH", "PATH"):
+        have = env.get(var, "").split(os.pathsep)
+        added = [p for p in os.environ.get(var, "").split(os.pathsep) if p and p not in have]
+        if added:
+            env[var] = os.pathsep.join(added + [p for p in have if p])
+    cmd = [str(program), "simulate", "--path", str(path), "--stepSize", "0.001",
            "--stopTime", repr(stop), "--noParallel", "-l", "warn", *extra]
     return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, env=env, timeout=300)
 
