@@ -220,8 +220,11 @@ def test_a_run_killed_outright_leaves_nothing_in_the_temp_folder(built_fmus, tmp
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
 def test_study_interrupted_stores_no_interrupted_trial_and_resumes(built_fmus, tmp_path, workers, sig):
     out = tmp_path / "study"
+    # Signalled once two trials are stored, i.e. mid-study (the 20 trials can take under 10 s with the
+    # native kernel on an idle machine: a fixed delay from the start could come after the last).
     proc = _signalled([*TELEOP, "study", str(SCENARIOS / "study-smoke.yaml"), "--out", str(out), "--quiet",
-                       "--workers", workers], sig, 12.0, tmp_path)
+                       "--workers", workers], sig, 0.0, tmp_path,
+                      ready=lambda: len(list((out / "trials").glob("*.json"))) >= 2)
     clean_refusal(proc, 130, "interrupted", "resume")
     for path in (out / "trials").glob("*.json"):
         record_ = json.loads(path.read_text())

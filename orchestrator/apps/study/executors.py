@@ -125,6 +125,12 @@ def shutdown(executor: cf.Executor, interrupted: bool = False) -> None:
                 process.terminate()
         for process in processes:
             process.join(10)
+            if process.is_alive():
+                # A worker still alive after the grace (seen: a study that printed its interruption and
+                # then never exited, its pool's manager thread waiting on that worker at interpreter
+                # exit) is killed: its trial is not stored anyway, and the command must end.
+                process.kill()
+                process.join(5)
     else:
         executor.shutdown(wait=False)       # ClientExecutor: cancels what is still pending
         try:
