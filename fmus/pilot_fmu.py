@@ -60,11 +60,6 @@ class Pilot(TeleopSlave):
                     init_deps=())
 
     def build_model(self, dt: float) -> None:
-        # Initialisation reads the outputs more than once, and each read rebuilds (fmus/base.py);
-        # a model not yet stepped and built from the same parameters is the same model: keep it.
-        key = (dt, *(getattr(self, p.name) for p in self.ports.values() if p.causality == "parameter"))
-        if key == getattr(self, "_built_key", None):
-            return
         style = PilotStyle(**{f.name: getattr(self, f.name) for f in fields(PilotStyle)})
         common = dict(mapping=self.mapping, gain=self.gain, body_height=self.body_height,
                       body_mass=self.body_mass, robot_height=self.robot_height,
@@ -80,7 +75,6 @@ class Pilot(TeleopSlave):
             self.step, self.publish = self._step_ofc, self._publish_ofc
         else:
             raise ValueError(f"Pilot.model must be one of {', '.join(MODELS)}; got {self.model!r}")
-        self._built_key = key
 
     def _step_scripted(self, current_time: float, step_size: float) -> bool:
         self.model_.step(self.robot_x, self.robot_cop, self.target_x, self.countdown,
