@@ -13,6 +13,7 @@ without running the study again.
 from __future__ import annotations
 
 import gzip
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -21,7 +22,7 @@ from .analysis import CombinationRow, PracticeRoundRow, PracticeRow, TrialRow, r
 from .figures import combination_figures
 from .model import GainChoice, Study, StudyError
 from .planner import planned_study
-from .runner import write_outputs
+from .runner import resolved_arm, write_outputs
 
 TRIALS_FILES = ("trials.csv", "trials.csv.gz")
 """Where a result folder keeps its trials: plain, or gzipped where large."""
@@ -68,15 +69,31 @@ def choices_from_rows(study: Study, rows: Sequence[TrialRow]) -> list[GainChoice
     return choices
 
 
+def arm_of(study: Study, folder: Path) -> Study:
+    """The arm of ``study`` whose results ``folder`` holds (``<out>/<arm>``; a fixed arm ``from`` a section with
+    the choices of its sibling ``practised`` folder), or ``study`` itself when it has no arms."""
+    if not study.arms or study.arm is not None:
+        return study
+    arm = next((a for a in study.arms if a.name == folder.name), None)
+    if arm is None:
+        raise StudyError([Problem(str(folder), f"the study has arms ({', '.join(a.name for a in study.arms)}): "
+                                               "give one arm's folder (<out>/<arm>)")])
+    if arm.source is not None:
+        arm = replace(arm, practised_out=str(folder.parent / "practised"))
+    return resolved_arm(study.at_arm(arm))
+
+
 def rederive(study: Study, folder: Path, out: Path) -> list[str]:
     """Write into ``out`` every output ``study`` derives from ``folder``'s trials; returns the files written
     (trials.csv among them: its rows read back and written again)."""
     rows = read_trials(folder)
+    study = arm_of(study, Path(folder))
     if study.trials_plan is not None:       # its measured trials per cell are the plan's: plan.json, never a pilot
-        if not (Path(folder) / "plan.json").exists():
-            raise StudyError([Problem(str(folder), "the study plans its trials (`trials: {plan: ...}`), but the "
-                                                   "folder holds no plan.json")])
-        study = planned_study(study, Path(folder))
+        planned = Path(folder) if study.arm is None else Path(folder).parent     # arms share their plan
+        if not (planned / "plan.json").exists():
+            raise StudyError([Problem(str(planned), "the study plans its trials (`trials: {plan: ...}`), but the "
+                                                    "folder holds no plan.json")])
+        study = planned_study(study, planned)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     write_outputs(study, rows, choices_from_rows(study, rows), out)

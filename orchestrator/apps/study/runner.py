@@ -14,7 +14,7 @@ import concurrent.futures as cf
 import os
 import time
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -29,6 +29,7 @@ from .analysis import (
     TrialRow,
     combination_table,
     findings,
+    read_csv,
     paired_summary,
     paired_table,
     practice_table,
@@ -105,6 +106,10 @@ def run_study(study: Study, out: Path, *, workers: int | None = None, scheduler:
     nor on the stepping ``kernel`` the workers use (None: native where it was built).
     """
     out = Path(out)
+    if study.arms and study.arm is None:
+        raise StudyError([Problem(str(study.path), "a study with arms runs arm by arm: "
+                                                   "orchestrator.apps.study.arms.run_arms")])
+    study = resolved_arm(study)
     store = Store(out)
     t0 = time.perf_counter()
     if study.trials_plan is not None and study.trials_plan.needed is None:
@@ -125,6 +130,26 @@ def run_study(study: Study, out: Path, *, workers: int | None = None, scheduler:
     rows = [trial_row(plan.specs[k], records[k]) for k in _canonical(study, plan.specs)]
     write_outputs(study, rows, [plan.choices[c] for c in study.combinations], out)
     return StudyRun(out, len(plan.specs), ran, len(stored), failures, time.perf_counter() - t0, label)
+
+
+def resolved_arm(study: Study) -> Study:
+    """A fixed arm that keeps the practised arm's choice (``from: off``) with those choices read from the
+    practised arm's combinations.csv (at the same sweep point); any other study as it is."""
+    arm = study.arm
+    if arm is None or arm.source is None or arm.chosen:
+        return study
+    folder = Path(str(arm.practised_out))
+    label = getattr(study, "label", None)
+    if getattr(study, "point", ()) and label is not None:
+        folder = folder / label(study.point)
+    path = folder / "combinations.csv"
+    if not path.exists():
+        raise StudyError([Problem(str(path), f"the fixed arm runs the gains the practised arm chose with LISA "
+                                             f"{arm.source}, but that arm has no results here: run the study's "
+                                             "arms in order (teleop study runs them so)")])
+    chosen = tuple((r.subject, r.mapping, r.test, r.gain) for r in read_csv(path, CombinationRow)
+                   if r.lisa == arm.source)
+    return study.at_arm(replace(arm, chosen=chosen))
 
 
 class _Plan:
@@ -157,7 +182,7 @@ class _Plan:
     def beyond_grid(self) -> int:
         """How many planned practice trials are not of the grid (the extension's rounds)."""
         return sum(1 for s in self.specs.values() if s.phase == "practice") - sum(
-            len(self.study.practice_gains[c.mapping]) * self.study.practice_trials for c in self.study.combinations)
+            self.study.grid_trials(c) for c in self.study.combinations)
 
     def check_stored(self, stored: dict[str, dict[str, Any]], store: Store, expected: dict[str, str]) -> None:
         """Every stored record is a trial of this study as it stands, made by this machine's FMUs and code."""

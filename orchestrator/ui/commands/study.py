@@ -15,6 +15,7 @@ if TYPE_CHECKING:
 
 def _cmd_study(args: argparse.Namespace) -> int:
     # The study package (scipy, pydantic, the trial chain) loads for this command only.
+    from ...apps.study.arms import run_arms
     from ...apps.study.executors import StudyRunError
     from ...apps.study.model import StudyError, SweepStudy, load_study
     from ...apps.study.runner import run_study
@@ -29,7 +30,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
     from ...apps.study.model.bounds import DEFAULT_MAX_TRIALS
 
     study = load_study(args.study, max_trials=args.max_trials or DEFAULT_MAX_TRIALS)
-    run = run_sweep if isinstance(study, SweepStudy) else run_study
+    run = run_arms if study.arms else run_sweep if isinstance(study, SweepStudy) else run_study
     if isinstance(study, SweepStudy):
         print(f"sweep {study.name}: {len(study.points())} points, the whole study at each: "
               + ", ".join(study.label(p) for p in study.points()), file=sys.stderr)
@@ -39,7 +40,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
               f"combinations, {study.total_trials} trials"
               + ("" if planned is None else " of practice, and measured trials per combination from a plan "
                  f"(a pilot of {planned.pairs} paired seeds per cell; at most {planned.most})")
-              + (f" at each of {len(study.points())} sweep points" if isinstance(study, SweepStudy) else ""))
+              + (f" at each of {len(study.points())} sweep points" if isinstance(study, SweepStudy) else "")
+              + ("" if not study.arms else f" in {len(study.arms)} arms ({', '.join(a.name for a in study.arms)})"))
         return 0
     if args.scheduler and args.workers:
         raise StudyError([Problem("--workers", "with --scheduler the cluster's workers run the trials: "
@@ -72,7 +74,7 @@ def _cmd_study(args: argparse.Namespace) -> int:
 def _plan(study: "Study", args: argparse.Namespace, kernel: str | None) -> int:
     """``--plan``: the pilot pairs of every cell, and plan.json: the trials the study needs."""
     from ...apps.study.model import StudyError, SweepStudy
-    from ...apps.study.planner import make_plan, run_pilot, write_plan
+    from ...apps.study.planner import PILOT_PAIRS, make_plan, run_pilot, write_plan
     from ...core.errors import Problem
     from ...formats.results import prepare_out_dir
 
@@ -82,6 +84,7 @@ def _plan(study: "Study", args: argparse.Namespace, kernel: str | None) -> int:
     planned = study.trials_plan      # the study file's plan gives what the command line leaves out
     args.effect = args.effect if args.effect is not None else planned.effect if planned else 0.3
     args.power = args.power if args.power is not None else planned.power if planned else 0.8
+    args.pairs = args.pairs if args.pairs is not None else planned.pairs if planned else PILOT_PAIRS
     if not (args.effect > 0 and 0 < args.power < 1):
         raise StudyError([Problem("--effect/--power", "the effect is a positive number of seconds and the power "
                                                       "lies between 0 and 1")])
@@ -120,7 +123,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                                                               "file's trials.plan, else 0.3)")
     p.add_argument("--power", type=float, default=None, help="with --plan: the power to see it with (default: the "
                                                              "study file's trials.plan, else 0.8)")
-    p.add_argument("--pairs", type=positive_int, default=8, help="with --plan: paired seeds per cell (default 8)")
+    p.add_argument("--pairs", type=positive_int, default=None, help="with --plan: paired seeds per cell (default: "
+                                                                     "the study file's trials.plan.pairs, else 8)")
     p.add_argument("--max-trials", type=positive_int, default=None, metavar="N",
                    help="refuse a study of more trials than this, sweep points included (default: "
                         "apps.study.model.bounds.DEFAULT_MAX_TRIALS, 10^5); raise it on purpose for a larger one")

@@ -65,12 +65,19 @@ def _targets_text(targets: dict[str, Any], tests: Sequence[str]) -> str:
 
 def _protocol_steps(study: "Study") -> list[str]:
     gains = "; ".join(f"{m.upper()}: " + ", ".join(f"{g:g}" for g in gs) for m, gs in study.practice_gains.items())
-    return [
-        f"- Sections, in order: LISA {', then LISA '.join(study.lisa)}. Within a section each subject "
-        f"takes the mappings in its own order, and within a mapping the tests {', then '.join(study.tests)}.",
+    practice = [
         f"- Practice: every candidate gain ({gains}) on {study.practice_trials} practice trial(s); targets: " +
         _targets_text(study.practice_targets, study.tests) + ".",
         f"- Gain choice: {gain_rule(study)}",
+    ] if study.practises else [f"- No practice (the study's `{study.arm.name}` arm): {study.arm.describe()}."]
+    arm = [] if study.arm is None else [
+        f"- This is the study's `{study.arm.name}` arm (of {', '.join(a.name for a in study.arms)}; the arms side "
+        "by side: `../report.md`). Its trials' seeds leave the arm out: every arm meets the same targets and noise."]
+    return [
+        f"- Sections, in order: LISA {', then LISA '.join(study.lisa)}. Within a section each subject "
+        f"takes the mappings in its own order, and within a mapping the tests {', then '.join(study.tests)}.",
+        *arm,
+        *practice,
         f"- Then the gain is fixed and {study.trials} measured trials follow{_planned_text(study)}; targets: " +
         _targets_text(study.targets, study.tests) + " (position 3-5 m; velocity start 1-2 m, speed 2-4 m/s).",
         _seeds_text(study),
@@ -113,7 +120,7 @@ def _report_gains(study: "Study", combos: Sequence[CombinationRow], figures: dic
     if "8" in figures:
         parts.append(f"![gains]({figures['8']})\n")
     parts.append(_gains_table(study, combos))
-    edge = [c for c in combos if study.practice_gains.get(c.mapping)
+    edge = [c for c in combos if study.practises and study.practice_gains.get(c.mapping)
             and c.gain in (min(study.practice_gains[c.mapping]), max(study.practice_gains[c.mapping]))]
     if edge:
         parts.append(_grid_ends_text(study, combos, edge))

@@ -17,11 +17,12 @@ order it ran in), so a trial's result is the same whichever process, pool or clu
 
 One concern per module: ``schema`` (the file's format), ``loading`` (``load_study``: the file read and
 checked), ``study`` (the resolved study and its trials), ``design`` (design sweeps), ``gains`` (the gain
-choice and the search beyond the grid). The names below are the package's public ones.
+choice and the search beyond the grid), ``arms`` (gain protocols side by side). The names below are the package's public ones.
 """
 from __future__ import annotations
 
 from ..trial import Combination, TrialSpec
+from .arms import ARMS, ARMS_RULE, Arm
 from .design import STUDY_SETS, SWEEP_RULE, SweepAxis, SweepStudy, with_sweep
 from .gains import (
     EXTEND_RULE,
@@ -40,7 +41,7 @@ from .loading import load_study
 from .schema import LisaState, MappingName, StudyFile, TestName
 from .study import PHASES, Chain, Study, StudyError, Subject, TrialsPlan
 
-__all__ = ["CandidateScore", "Chain", "Combination", "EXTEND_RULE", "Extension", "GAIN_RULE", "GainChoice",
+__all__ = ["ARMS", "ARMS_RULE", "Arm", "CandidateScore", "Chain", "Combination", "EXTEND_RULE", "Extension", "GAIN_RULE", "GainChoice",
            "LisaState", "MappingName", "PHASES", "PracticePlan", "PracticeRound", "RETRY_RULE", "STUDY_SETS",
            "SWEEP_RULE", "Study", "StudyError", "StudyFile", "Subject", "SweepAxis", "SweepStudy", "TestName",
            "TrialSpec", "TrialsPlan", "choose_gain", "gain_rule", "load_study", "practice_search", "with_sweep"]

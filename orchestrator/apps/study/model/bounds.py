@@ -31,6 +31,8 @@ def study_size(model: "StudyFile") -> tuple[int, int]:
     gains = max((len(g) for g in model.practice.gains.values()), default=0)
     extension = 0 if model.practice.extend is None else model.practice.extend.max_trials
     per_combination = measured_trials(model) + gains * model.practice.trials + extension
+    if model.arms is not None and model.arms.fixed is not None:      # the fixed arm: its measured trials only
+        per_combination = (per_combination if model.arms.practised is not None else 0) + measured_trials(model)
     axes = model.sweep if isinstance(model.sweep, list) else [model.sweep] if model.sweep is not None else []
     return combinations * per_combination, math.prod(len(a.values) for a in axes)
 

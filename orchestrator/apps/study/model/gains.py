@@ -34,7 +34,8 @@ class CandidateScore:
 class GainChoice:
     combination: Combination
     gain: float
-    comfortable: bool
+    comfortable: bool | None
+    """Whether the gain was comfortable in practice; None where nothing was practised (a fixed arm)."""
     candidates: tuple[CandidateScore, ...]
     rounds: tuple[int, ...] = ()
     """With ``practice.extend``: the round each candidate's scored trials ran in (parallel to ``candidates``)."""

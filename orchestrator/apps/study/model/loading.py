@@ -21,6 +21,7 @@ from ....formats.yamlfile import (
     validation_problems,
 )
 from ...paper import load_scenario
+from .arms import Arm, given_gains
 from .bounds import DEFAULT_MAX_TRIALS, size_problems
 from ..trial import Combination, materialise
 from .design import with_sweep
@@ -48,10 +49,11 @@ def load_study(path: str | Path, max_trials: int = DEFAULT_MAX_TRIALS) -> Study:
                                     {k: float(v) for k, v in s.pilot.items()}, s.note) for s in model.subjects],
                   combinations=combos, chains=_scenario_chains(path, located, model, combos), refs={},
                   pairing=model.pairing, extend=_extension(model.practice.extend),
-                  population=model._population, trials_plan=_trials_plan(model))
+                  population=model._population, trials_plan=_trials_plan(model), arms=_arms(model))
     problems = [Problem(located.where("targets"), f"targets.{t}: give the {t} test's targets")
                 for t in study.tests if t not in study.targets or t not in study.practice_targets]
-    problems += _check_scenarios(study, located.where("scenario"))
+    if not problems:       # a scenario of a test without targets cannot be made, nor checked
+        problems = _check_scenarios(study, located.where("scenario"))
     if problems:
         raise StudyError(problems)
     return study if model.sweep is None else with_sweep(study, located, model.sweep)
@@ -98,6 +100,7 @@ def _check_file(located: Located, model: "StudyFile") -> None:
             problems.append(Problem(located.where("practice", "extend", "floor"), f"practice.extend.floor.{m}: "
                                     f"give a positive gain at or below the grid's lowest (got {floor})"))
     problems += _plan_problems(located, model)
+    problems += _arms_problems(located, model)
     for key in ("lisa", "tests", "mappings"):
         values = getattr(model, key)
         if not values or len(set(values)) != len(values):
@@ -124,6 +127,46 @@ def _plan_problems(located: Located, model: "StudyFile") -> list[Problem]:
         wrong.append("a sweep plans at one point: give the sweep a number of trials (plan the study without "
                      "sweep: with `teleop study --plan`)")
     return [Problem(located.where("trials"), f"trials.plan: {w}") for w in wrong]
+
+
+def _arms(model: "StudyFile") -> tuple[Arm, ...]:
+    if model.arms is None:
+        return ()
+    fixed = model.arms.fixed
+    arms = [Arm("practised")] if model.arms.practised is not None else []
+    if fixed is not None:
+        arms.append(Arm("fixed", given_gains(fixed.gains, list(model.tests)) if fixed.gains else (), fixed.source))
+    return tuple(arms)
+
+
+def _arms_problems(located: Located, model: "StudyFile") -> list[Problem]:
+    """Arms compare gain protocols on the same trials: paired sections, and a fixed arm's gains all known."""
+    arms = model.arms
+    if arms is None:
+        return []
+    wrong: list[tuple[tuple[Any, ...], str]] = []
+    if arms.practised is None and arms.fixed is None:
+        wrong.append((("arms",), "arms: give `practised: {}`, `fixed: {...}` or both"))
+    if model.pairing != "sections":
+        wrong.append((("arms",), "arms: arms compare the same trials: give `pairing: sections`"))
+    fixed = arms.fixed
+    if fixed is not None and fixed.source is not None:
+        if arms.practised is None:
+            wrong.append((("arms", "fixed"), f"arms.fixed.from: {fixed.source} takes the practised arm's choice: "
+                                             "give `practised: {}` too, or the fixed arm its `gains:`"))
+        if fixed.source not in model.lisa:
+            wrong.append((("arms", "fixed"), f"arms.fixed.from: the study has no LISA-{fixed.source} section "
+                                             f"(lisa: {model.lisa})"))
+    if fixed is not None and fixed.gains is not None:
+        styles = sorted({s.style for s in model.subjects})
+        missing = [f"{style}.{mapping}" + ("" if not isinstance(by.get(mapping), dict) else f".{test}")
+                   for style in styles for mapping in model.mappings for test in model.tests
+                   for by in [fixed.gains.get(style, {})]
+                   if by.get(mapping) is None or (isinstance(by[mapping], dict) and test not in by[mapping])]
+        if missing:
+            wrong.append((("arms", "fixed", "gains"), f"arms.fixed.gains: give a gain for {', '.join(missing)} "
+                                                      "(every style, mapping and test the study runs)"))
+    return [Problem(located.where(*where), text) for where, text in wrong]
 
 
 def _scenario_chains(path: Path, located: Located, model: "StudyFile", combos: list[Combination]

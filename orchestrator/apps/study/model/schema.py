@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal, Optional, Union
 
-from pydantic import Discriminator, Field, PositiveInt, PrivateAttr, Tag, field_validator, model_validator
+from pydantic import ConfigDict, Discriminator, Field, PositiveInt, PrivateAttr, Tag, field_validator, model_validator
 
 from fmus.models.pilot import STYLE_FIELDS, STYLES
 
@@ -125,6 +125,59 @@ class PopulationModel(Strict):
         return v
 
 
+class FixedArmModel(Strict):
+    """``arms.fixed``: no practice; the gains are given (``gains``: style -> mapping -> a gain, or test -> gain) or
+    taken from the practised arm's choice in one section (``from: off``), in both sections (``model.arms``)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True, populate_by_name=True)
+    gains: Optional[dict[str, dict[MappingName, Union[float, int, dict[TestName, Union[float, int]]]]]] = None
+    source: Optional[LisaState] = Field(default=None, alias="from")
+
+    @field_validator("source", mode="before")
+    @classmethod
+    def _section(cls, v: Any) -> Any:
+        return _on_off(v)
+
+    @field_validator("gains")
+    @classmethod
+    def _gains(cls, v: Any) -> Any:
+        import math
+
+        if v is None:
+            return v
+        unknown = [k for k in v if k not in STYLES]
+        if unknown:
+            raise ValueError(f"unknown pilot style {', '.join(unknown)}; known: {', '.join(STYLES)}")
+        for style, by_mapping in v.items():
+            for mapping, g in by_mapping.items():
+                for gain in (g.values() if isinstance(g, dict) else [g]):
+                    if isinstance(gain, bool) or not (math.isfinite(gain) and gain > 0):
+                        raise ValueError(f"{style}.{mapping}: give positive finite gains (got {gain!r})")
+        return v
+
+    @model_validator(mode="after")
+    def _one_source(self) -> "FixedArmModel":
+        if (self.gains is None) == (self.source is None):
+            raise ValueError("give the fixed arm its gains (`gains: {lglt: {fb: 24, ff: 3}, ...}`) or the section "
+                             "of the practised arm whose choice it keeps (`from: off`), one of the two")
+        return self
+
+
+class ArmsModel(Strict):
+    """``arms:``: the practised arm (the paper's practice and gain choice) and/or the fixed arm."""
+
+    practised: Optional[dict[str, Any]] = None
+    fixed: Optional[FixedArmModel] = None
+
+    @field_validator("practised")
+    @classmethod
+    def _empty(cls, v: Any) -> Any:
+        if v:
+            raise ValueError("the practised arm takes no options (give `practised: {}`): its practice is the "
+                             "study's `practice:`")
+        return v
+
+
 class PlanModel(Strict):
     """``trials: {plan: {effect: 0.3, power: 0.8}}``: the measured trials per cell are the planner's
     (``planner``): a pilot of ``pairs`` paired seeds per cell, then the count that sees ``effect`` (s, LISA on -
@@ -166,6 +219,7 @@ class StudyFile(Strict):
     practice: PracticeModel
     subjects: Union[list[SubjectModel], PopulationModel]
     pairing: Literal["none", "sections"] = "none"
+    arms: Optional[ArmsModel] = None
     _population: Any = PrivateAttr(default=None)
     """The drawn subjects of a population (``_drawn``), for subjects.csv; None for listed subjects."""
 

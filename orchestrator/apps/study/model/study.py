@@ -12,6 +12,7 @@ import yaml
 from ....core.errors import ProblemsError
 from ....core.seeds import derive_seed
 from ..trial import Combination, TrialSpec
+from .arms import Arm
 from .gains import Extension, GainChoice, PracticeRound, practice_search
 
 if TYPE_CHECKING:
@@ -82,6 +83,11 @@ class Study:
     """The drawn subjects when the file gives a population (``apps.study.population``): subjects.csv."""
     trials_plan: TrialsPlan | None = None
     """With ``trials: {plan: ...}``: the plan; ``trials`` is 0 until ``planner.planned_study`` sets it."""
+    arms: tuple[Arm, ...] = ()
+    """With ``arms:``, every arm in the order they run (``model.arms``); () for a study of one protocol."""
+    arm: Arm | None = None
+    """The arm this study runs (``at_arm``); None: the study as a whole (with ``arms``, it has no trials of its
+    own) or a study without arms."""
 
     def subject(self, sid: int) -> Subject:
         return next(s for s in self.subjects if s.id == sid)
@@ -95,12 +101,31 @@ class Study:
                        practice_trials=practice_trials or self.practice_trials,
                        chains={c: self.chains[c] for c in combos}, refs={c: self.refs[c] for c in combos})
 
+    def at_arm(self, arm: Arm | str) -> "Study":
+        """The study of one of its arms (by name, or an ``Arm`` with its gains resolved)."""
+        if isinstance(arm, str):
+            arm = next(a for a in self.arms if a.name == arm)
+        return replace(self, arm=arm)
+
+    @property
+    def practises(self) -> bool:
+        """Whether its combinations practise (every study but a fixed arm)."""
+        return self.arm is None or self.arm.practises
+
     @property
     def total_trials(self) -> int:
-        return sum(len(self.practice_gains[c.mapping]) * self.practice_trials + self.trials
-                   for c in self.combinations)
+        one_arm = sum(self.grid_trials(c) + self.trials for c in self.combinations)
+        if self.arm is not None or not self.arms:
+            return one_arm
+        return sum(self.at_arm(a).total_trials for a in self.arms)
+
+    def grid_trials(self, combo: Combination) -> int:
+        """The practice trials of ``combo``'s grid (none in a fixed arm)."""
+        return len(self.practice_gains[combo.mapping]) * self.practice_trials if self.practises else 0
 
     def practice_specs(self, combo: Combination) -> list[TrialSpec]:
+        if not self.practises:
+            return []
         return [self.trial_spec(combo, "practice", g, i) for g in self.practice_gains[combo.mapping]
                 for i in range(1, self.practice_trials + 1)]
 
@@ -114,7 +139,12 @@ class Study:
     def practice_search(self, combo: Combination, summary_of: Callable[[str], dict[str, Any] | None]
                         ) -> tuple[list["PracticeRound"], GainChoice | None]:
         """``combo``'s practice rounds as far as the stored summaries (``summary_of(key)``, None: not run) decide
-        them, and its gain once the search has ended (None while a round's trials are missing)."""
+        them, and its gain once the search has ended (None while a round's trials are missing). A fixed arm has
+        no rounds: its gain is given (``comfortable`` None: nothing was practised)."""
+        if not self.practises:
+            assert self.arm is not None
+            gain = self.arm.gain(combo.subject, self.subject(combo.subject).style, combo.mapping, combo.test)
+            return [], None if gain is None else GainChoice(combo, gain, None, ())
         return practice_search(self, combo, summary_of)
 
     def trial_spec(self, combo: Combination, phase: str, gain: float, index: int) -> TrialSpec:
@@ -127,6 +157,8 @@ class Study:
                            combo.test, phase, str(index))
         subject = self.subject(combo.subject)
         stem = f"{combo.key}-paired" if self.pairing == "sections" else combo.key
+        if self.arm is not None:      # the arm is in the key, never in the seed: arms meet the same trials
+            stem = self.arm.key_prefix + stem
         key = (f"{stem}-practice-g{gain!r}-{index:02d}" if phase == "practice"
                else f"{stem}-{phase}-{index:02d}")     # test; plan (the planner's pilot trials)
         files, base_rel = self.chains[combo]
