@@ -211,3 +211,36 @@ def test_a_plain_studys_folder_is_refused_to_arms_and_arms_to_run_study(serial, 
 def test_a_test_without_targets_is_reported_not_a_traceback(variant):
     message = _problems(variant(tests=["position", "velocity"]))
     assert "targets.velocity: give the velocity test's targets" in message, message
+
+
+@pytest.mark.integration
+@pytest.mark.slow
+def test_a_sweep_with_arms_runs_both_arms_at_every_point_and_rederives(built_fmus, tmp_path):
+    from orchestrator.apps.study.sweep import write_sweep_outputs
+
+    doc = yaml.safe_load((SCENARIOS / "sweep-smoke.yaml").read_text())
+    doc.update(scenario=f"{SCENARIOS}/{doc['scenario']}", pairing="sections", trials=1, lisa=["on"],
+               arms={"practised": {}, "fixed": {"from": "on"}})
+    path = tmp_path / "sweep-arms.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    study = load_study(path)
+    out = tmp_path / "out"
+    run = run_arms(study, out, workers=2, progress=False)
+    # practised: 2 points x (2 gains x 1 practice trial + 1 measured); fixed: 2 points x 1 measured
+    assert (run.total, run.ran) == (2 * 3 + 2 * 1, 8)
+    for point in ("mapping.k_hmi_scale=0.0", "mapping.k_hmi_scale=2.0"):
+        chosen = _rows(out / "practised" / point / "combinations.csv")[0]["gain"]
+        fixed = _rows(out / "fixed" / point / "trials.csv")
+        assert [(r["trial"], r["gain"]) for r in fixed] == [
+            (f"{point}-fixed-s4-lisa-on-fb-position-paired-test-01", chosen)]
+    for arm in ("practised", "fixed"):
+        sweep = _rows(out / arm / "sweep.csv")
+        assert len(sweep) == 2 and "style_median_low" in sweep[0]
+        rederived = tmp_path / "again" / arm
+        for point in ("mapping.k_hmi_scale=0.0", "mapping.k_hmi_scale=2.0"):
+            rederive(study, out / arm / point, rederived / point)
+            assert ((rederived / point / "combinations.csv").read_bytes()
+                    == (out / arm / point / "combinations.csv").read_bytes())
+        write_sweep_outputs(study.at_arm(arm), rederived)
+        assert (rederived / "sweep.csv").read_bytes() == (out / arm / "sweep.csv").read_bytes()
+    assert "[fixed](fixed/report.md)" in (out / "report.md").read_text()

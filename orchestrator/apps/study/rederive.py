@@ -20,7 +20,7 @@ from typing import Any, Sequence
 from ...core.errors import Problem
 from .analysis import CombinationRow, PracticeRoundRow, PracticeRow, TrialRow, read_csv
 from .figures import combination_figures
-from .model import GainChoice, Study, StudyError
+from .model import GainChoice, Study, StudyError, SweepStudy
 from .planner import planned_study
 from .runner import resolved_arm, write_outputs
 
@@ -69,17 +69,30 @@ def choices_from_rows(study: Study, rows: Sequence[TrialRow]) -> list[GainChoice
     return choices
 
 
+def point_of(study: Study, folder: Path) -> Study:
+    """The point of a sweep whose results ``folder`` holds (named by its label, ``parameter=value``), or
+    ``study`` itself when it is no sweep."""
+    if not isinstance(study, SweepStudy) or study.point:
+        return study
+    point = next((p for p in study.points() if study.label(p) == folder.name), None)
+    if point is None:
+        raise StudyError([Problem(str(folder), "the study is a sweep: give one point's folder ("
+                                               + ", ".join(study.label(p) for p in study.points()) + ")")])
+    return study.at(point)
+
+
 def arm_of(study: Study, folder: Path) -> Study:
     """The arm of ``study`` whose results ``folder`` holds (``<out>/<arm>``; a fixed arm ``from`` a section with
     the choices of its sibling ``practised`` folder), or ``study`` itself when it has no arms."""
     if not study.arms or study.arm is not None:
         return study
-    arm = next((a for a in study.arms if a.name == folder.name), None)
+    arm_folder = folder.parent if isinstance(study, SweepStudy) else folder     # a sweep's: <out>/<arm>/<point>
+    arm = next((a for a in study.arms if a.name == arm_folder.name), None)
     if arm is None:
         raise StudyError([Problem(str(folder), f"the study has arms ({', '.join(a.name for a in study.arms)}): "
-                                               "give one arm's folder (<out>/<arm>)")])
+                                               "give one arm's folder (<out>/<arm>, a sweep's <out>/<arm>/<point>)")])
     if arm.source is not None:
-        arm = replace(arm, practised_out=str(folder.parent / "practised"))
+        arm = replace(arm, practised_out=str(arm_folder.parent / "practised"))
     return resolved_arm(study.at_arm(arm))
 
 
@@ -87,7 +100,7 @@ def rederive(study: Study, folder: Path, out: Path) -> list[str]:
     """Write into ``out`` every output ``study`` derives from ``folder``'s trials; returns the files written
     (trials.csv among them: its rows read back and written again)."""
     rows = read_trials(folder)
-    study = arm_of(study, Path(folder))
+    study = arm_of(point_of(study, Path(folder)), Path(folder))
     if study.trials_plan is not None:       # its measured trials per cell are the plan's: plan.json, never a pilot
         planned = Path(folder) if study.arm is None else Path(folder).parent     # arms share their plan
         if not (planned / "plan.json").exists():
