@@ -60,3 +60,13 @@ def slow_cop_reversal_rate(times: Sequence[float], x: Sequence[float], cop: Sequ
             reversals += ahead != prev[1]
         prev = (t, ahead)
     return reversals / slow_time if slow_time > 0.0 else None
+
+
+# --- the hold (paper sec. IV: 3 s inside the target) -------------------------------------------------
+HOLD_COLUMN = "task.hold_time"
+
+
+def target_exits(hold_times: Sequence[float]) -> int:
+    """How often the robot's CoM left the target after entering it: the hold timer falling back to 0. Each exit
+    restarts the hold, so under FB position an exit or two, not the approach, makes most of a trial's spread."""
+    return sum(1 for before, now in zip(hold_times, hold_times[1:]) if before > 0.0 and now == 0.0)

@@ -91,12 +91,14 @@ def execute_trial(spec: TrialSpec, kernel: str | None = None) -> dict[str, Any]:
     ``kernel``: the stepping kernel (None: native where this worker has it built; the same numbers)."""
     from ...engine.assemble import parameter_value
     from ..metrics import (
+        HOLD_COLUMN,
         ROBOT_COP_COLUMN,
         ROBOT_V_COLUMN,
         ROBOT_X_COLUMN,
         SATURATED_COLUMN,
         saturated_share,
         slow_cop_reversal_rate,
+        target_exits,
     )
     from ..run import run_trial
 
@@ -117,6 +119,7 @@ def execute_trial(spec: TrialSpec, kernel: str | None = None) -> dict[str, Any]:
         "slow_cop_reversal_rate": slow_cop_reversal_rate(rec.times, cols[ROBOT_X_COLUMN], cols[ROBOT_COP_COLUMN],
                                                          cols[ROBOT_V_COLUMN], start)
         if len(cols) == 4 else None,
+        "target_exits": target_exits(rec.column(HOLD_COLUMN)) if HOLD_COLUMN in rec.names else None,
     }
     return {"key": spec.key, "spec_sha256": spec.digest, "code_sha256": code_digest(), "summary": summary,
             "trace_metrics": trace_metrics,

@@ -94,7 +94,9 @@ def _combination_row(key: tuple[int, str, str, str], trials: list[TrialRow],
         None if choice is None else choice.comfortable, len(trials), len(done), len(trials) - len(done),
         *fitted, mean(tilts), statistics.stdev(tilts) if len(tilts) > 1 else None,
         mean(r.max_normalized_lisa_force for r in ran),
-        mean(r.cop_saturated_share for r in ran), mean(r.slow_cop_reversal_rate for r in ran), *intervals)
+        mean(r.cop_saturated_share for r in ran), mean(r.slow_cop_reversal_rate for r in ran), *intervals,
+        statistics.median([r.completion_time for r in done]) if done else None,
+        mean(float(r.target_exits) for r in ran if r.target_exits is not None))
 
 
 RESAMPLES = 9999

@@ -10,10 +10,12 @@ from typing import TYPE_CHECKING, Any, Sequence
 from ..model.gains import gain_rule
 from .decisions import Decision, decisions
 from .findings import Finding
+from .robust import robust_lines
 from .rows import PAIRED_METRICS, CombinationRow, PairedSummaryRow, PracticeRow, TrialRow, cell_label, combination_cells
 from .text import fmt, md_table
 
 if TYPE_CHECKING:
+    from ..inference import Interval
     from ..model import GainChoice, Study
 
 
@@ -23,7 +25,8 @@ def write_report(study: "Study", rows: Sequence[TrialRow], combos: Sequence[Comb
     """report.md: the protocol, the gains, the paper's metrics and findings, the trials not completed."""
     parts = [*_report_protocol(study, rows), *_report_gains(study, combos, figures),
              *_report_extension(study, choices), *_report_metrics(combos, figures), *_report_paired(study, paired),
-             *_report_findings(found), *_report_decisions(found, decisions(combos, rows)), *_report_population(study, rows),
+             *_report_findings(found), *_report_decisions(found, decisions(combos, rows)), *_report_robust(combos),
+             *_report_population(study, rows),
              *_report_failures(rows),
              "## Files\n\n`trials.csv` (one row per trial, practice and measured), `combinations.csv` (per "
              "subject and combination), `practice.csv` (every candidate gain"
@@ -267,6 +270,28 @@ def _report_decisions(found: Sequence[Finding], decided: dict[int, Decision]) ->
             f"{counts['yes']} yes, {counts['no']} no, {counts['undecided']} undecided, {counts['n/a']} n/a.\n",
             md_table(["#", "registered rule", "effect", "estimate [95 % CI] (n)", "decided", "what would decide it"],
                      rows), ""]
+
+
+def _report_robust(combos: Sequence[CombinationRow]) -> list[str]:
+    """LISA on - off per mapping and test, read by the median time and the exits (``robust``)."""
+    lines = robust_lines(combos)
+    if not lines:
+        return []
+
+    def iv(x: "Interval | None") -> str:
+        return "n/a" if x is None else x.text(".2f")
+
+    exits = any(r.exits_off is not None for r in lines)
+    return ["## LISA's effect, robust to target exits\n",
+            "Per mapping and test, over the subjects: LISA on - off of the normalised (Fitts) time, of the median "
+            "completion time (robust: one exit restarts the 3 s hold and moves a mean or a least-squares line, not "
+            "a median)" + (", and of the target exits per trial" if exits else "") + "; medians with 95 % bootstrap "
+            "intervals; the verdict reads the median time (`yes`: LISA on shorter).\n",
+            md_table(["mapping", "test", "on - off, normalised (s)", "on - off, median time (s)", "LISA on shorter?",
+                      *(["exits per trial, off / on", "on - off exits"] if exits else [])],
+                     [(r.mapping.upper(), r.test, iv(r.normalized), iv(r.median_time), r.decided,
+                       *([f"{fmt(r.exits_off)} / {fmt(r.exits_on)}", iv(r.exits)] if exits else []))
+                      for r in lines]) + "\n"]
 
 
 def _report_population(study: "Study", rows: Sequence[TrialRow]) -> list[str]:

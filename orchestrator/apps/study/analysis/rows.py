@@ -8,7 +8,7 @@ import functools
 import gzip
 import io
 import os
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Sequence
 
@@ -16,6 +16,11 @@ from ...paper import FIT_X
 
 if TYPE_CHECKING:
     from ..model import GainChoice, TrialSpec
+
+
+WHEN_PRESENT = "when_present"
+"""Field metadata: a column written only when some row has a value (a later column that earlier results lack, so
+their tables keep their bytes when derived again)."""
 
 
 @dataclass(frozen=True)
@@ -40,6 +45,9 @@ class TrialRow:
     cop_saturated_share: float | None
     slow_cop_reversal_rate: float | None
     seed: int
+    target_exits: int | None = field(default=None, metadata={WHEN_PRESENT: True})
+    """How often the robot's CoM left the target after entering it (each exit restarts the hold); None in
+    results recorded before trials counted them, whose trials.csv has no such column (and keeps its bytes)."""
 
     @property
     def combination(self) -> tuple[int, str, str, str]:
@@ -58,7 +66,8 @@ def trial_row(spec: "TrialSpec", record: dict[str, Any]) -> TrialRow:
                     float(experiment["gain"]), spec.index, experiment["target"]["distance"],
                     experiment["target"].get("speed"), s["outcome"], s["completion_time"], s["max_tilt_deg"],
                     s["max_normalized_lisa_force"], record["trace_metrics"]["cop_saturated_share"],
-                    record["trace_metrics"]["slow_cop_reversal_rate"], int(s["seed"]))
+                    record["trace_metrics"]["slow_cop_reversal_rate"], int(s["seed"]),
+                    record["trace_metrics"].get("target_exits"))
 
 
 @dataclass(frozen=True)
@@ -100,6 +109,10 @@ class CombinationRow(_Combination):
     deviation_high: float | None = None
     """The 95 % interval of the normalised time and of the deviation: the completed trials resampled, the
     line refitted (``metrics.fit_intervals``); empty with fewer than three completed trials."""
+    median_completion_time: float | None = None
+    """The completed trials' median completion time: robust to a trial's target exits (``analysis.robust``)."""
+    exits_per_trial: float | None = field(default=None, metadata={WHEN_PRESENT: True})
+    """Mean target exits per trial that ran (``TrialRow.target_exits``); absent where the trials lack them."""
 
 
 def csv_text(value: Any) -> str:
@@ -115,7 +128,8 @@ def write_csv(path: Path, rows: Sequence[Any], kind: type) -> None:
     """Rows of a dataclass as CSV, floats with repr; written to .part and moved into place."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
-    names = [f.name for f in fields(kind)]
+    names = [f.name for f in fields(kind)
+             if not f.metadata.get(WHEN_PRESENT) or any(getattr(r, f.name) is not None for r in rows)]
     w.writerow(names)
     for row in rows:
         w.writerow([csv_text(getattr(row, n)) for n in names])
