@@ -19,6 +19,8 @@ from orchestrator.apps.study.rederive import choices_from_rows, read_trials, red
 DOCS = ROOT / "docs"
 SHIPPED = sorted({p.parent for name in ("trials.csv", "trials.csv.gz") for p in DOCS.rglob(name)})
 """Every shipped result folder that carries its trials."""
+POPULATION = DOCS / "study-results" / "population"
+"""A shipped result with a plain trials.csv: the one the tests below edit."""
 
 FIGURES_DRAWN_WITH = "3.11.2"
 """The matplotlib that drew the shipped figures: a PNG's bytes are its renderer's, so they are compared only
@@ -111,7 +113,7 @@ def test_a_result_without_trials_draws_its_table_figures_again(folder, tmp_path)
 
 def test_a_changed_trial_shows_in_the_rederived_tables(tmp_path):
     """The comparison can fail: one measured trial's time changed by a millisecond changes combinations.csv."""
-    folder = SHIPPED[0]
+    folder = POPULATION
     edited = tmp_path / "edited"
     shutil.copytree(folder, edited)
     lines = (edited / "trials.csv").read_text(encoding="ascii").splitlines(keepends=True)
@@ -133,14 +135,14 @@ def test_a_changed_trial_shows_in_the_rederived_tables(tmp_path):
 def test_gzipped_trials_read_as_the_plain_ones(tmp_path):
     import gzip
 
-    folder = SHIPPED[0]
+    folder = POPULATION
     (tmp_path / "trials.csv.gz").write_bytes(gzip.compress((folder / "trials.csv").read_bytes(), mtime=0))
     assert read_trials(tmp_path) == read_csv(folder / "trials.csv", TrialRow)
     assert trials_text(tmp_path / "trials.csv.gz") == (folder / "trials.csv").read_text(encoding="ascii")
 
 
 def test_trials_cut_short_are_refused_naming_the_combination(tmp_path):
-    folder = SHIPPED[0]
+    folder = POPULATION
     study = load_study(_study_file(folder))
     rows = [r for r in read_trials(folder) if not (r.phase == "practice" and r.subject == 3)]
     with pytest.raises(StudyError, match="lacks practice trials"):
@@ -192,3 +194,32 @@ def test_the_shipped_sweeps_verdicts_rederive_from_its_sweep_csv():
     assert "| 4 | HGST subjects tilted less than LGLT subjects in most combinations | yes | yes | yes | no | yes |" \
         in table
     assert table in (SWEEP / "report.md").read_text(encoding="utf-8")
+
+
+# --- shipped studies with arms and shipped sweeps: their top-level outputs from their folders ----------------
+ARMS_ROOTS = sorted(p.parent for p in DOCS.rglob("arms.csv"))
+SWEEP_ROOTS = sorted(p.parent for p in DOCS.rglob("sweep.csv") if any(p.parent.glob("*=*/trials.csv.gz")))
+
+
+@pytest.mark.parametrize("root", ARMS_ROOTS, ids=_label)
+def test_a_shipped_studys_arms_table_rederives_from_its_arms(root, tmp_path):
+    from orchestrator.apps.study.arms import write_arms_outputs
+
+    write_arms_outputs(load_study(_study_file(root)), tmp_path, arms_from=root)
+    for name in ("arms.csv", "report.md"):
+        assert (tmp_path / name).read_bytes() == (root / name).read_bytes(), f"{_label(root)}/{name}"
+
+
+@pytest.mark.parametrize("root", SWEEP_ROOTS, ids=_label)
+def test_a_shipped_sweep_rederives_from_its_points(root, tmp_path):
+    """sweep.csv, report.md (and sweep.png under the pinned matplotlib) again from the points' re-derived
+    combinations."""
+    from orchestrator.apps.study.sweep import point_folder, write_sweep_outputs
+
+    study = load_study(_study_file(root))
+    for point in study.points():
+        rederive(study, point_folder(study, root, point), point_folder(study, tmp_path, point))
+    write_sweep_outputs(study, tmp_path)
+    names = ["sweep.csv", "report.md"] + (["sweep.png"] if matplotlib.__version__ == FIGURES_DRAWN_WITH else [])
+    for name in names:
+        assert (tmp_path / name).read_bytes() == (root / name).read_bytes(), f"{_label(root)}/{name}"

@@ -92,10 +92,11 @@ def _arm_finding(arm: str, number: int, found: list, d: Decision) -> ArmFinding:
                       None if iv is None else iv.n, d.to_decide)
 
 
-def write_arms_outputs(study: Study, out: Path) -> None:
-    """arms.csv (each arm's findings) and report.md (the arms side by side, a link to each arm's report)."""
+def write_arms_outputs(study: Study, out: Path, arms_from: Path | None = None) -> None:
+    """arms.csv (each arm's findings) and report.md (the arms side by side, a link to each arm's report), from the
+    arms' folders under ``arms_from`` (default ``out``: where they ran)."""
     out = Path(out)
-    rows = arm_findings(study, out)
+    rows = arm_findings(study, Path(arms_from) if arms_from is not None else out)
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     names = list(ArmFinding.__dataclass_fields__)
