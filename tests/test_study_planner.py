@@ -88,7 +88,8 @@ def test_the_pilot_pairs_share_seeds_and_keys_of_their_own():
 
 
 @pytest.mark.slow
-def test_teleop_study_plan_runs_the_pilot_and_writes_plan_json(tmp_path):
+@pytest.mark.parametrize("from_file", [False, True], ids=["--pairs 2", "the file's plan.pairs 2"])
+def test_teleop_study_plan_runs_the_pilot_and_writes_plan_json(tmp_path, from_file):
     import subprocess
     import sys
 
@@ -98,9 +99,12 @@ def test_teleop_study_plan_runs_the_pilot_and_writes_plan_json(tmp_path):
     text = text.replace("lisa: [off]", "lisa: [off, on]").replace("mappings: [fb, ff]", "mappings: [fb]")
     text = text.replace('scenario: "{test}', f'scenario: "{SCENARIOS}/{{test}}')
     text = text[:text.index("  - id: 4")]
+    if from_file:
+        text = text.replace("trials: 3\n", "trials: {plan: {effect: 0.3, power: 0.8, pairs: 2}}\npairing: sections\n")
     study = tmp_path / "plan.yaml"
     study.write_text(text)
-    proc = subprocess.run([sys.executable, "-m", "orchestrator.ui.cli", "study", str(study), "--plan", "--pairs", "2",
+    pairs = [] if from_file else ["--pairs", "2"]
+    proc = subprocess.run([sys.executable, "-m", "orchestrator.ui.cli", "study", str(study), "--plan", *pairs,
                            "--workers", "1", "--out", str(tmp_path / "out")], cwd=ROOT, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((tmp_path / "out" / "plan.json").read_text())
