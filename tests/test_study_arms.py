@@ -202,7 +202,7 @@ def test_arms_rederive_from_their_folders(serial, tmp_path):
 @pytest.mark.integration
 def test_a_plain_studys_folder_is_refused_to_arms_and_arms_to_run_study(serial, tmp_path):
     shutil.copytree(serial / "practised", tmp_path / "plain")
-    with pytest.raises(StudyError, match="holds the trials of a study without arms"):
+    with pytest.raises(StudyError, match="holds the trials of a study that is not one with arms"):
         run_arms(load_study(ARMS), tmp_path / "plain", workers=1, progress=False)
     with pytest.raises(StudyError, match="runs arm by arm"):
         run_study(load_study(ARMS), tmp_path / "other", workers=1, progress=False)

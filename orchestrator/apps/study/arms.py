@@ -24,7 +24,7 @@ from .analysis.text import md_table
 from .inference import Interval
 from .model import ARMS_RULE, Study, StudyError, SweepStudy
 from .planner import planned_study
-from .runner import StudyRun, run_study
+from .runner import StudyRun, refuse_plain_folder, run_study
 
 
 @dataclass(frozen=True)
@@ -50,10 +50,7 @@ def run_arms(study: Study, out: Path, *, workers: int | None = None, scheduler: 
     from .sweep import run_sweep
 
     out = Path(out)
-    if any((out / "trials").glob("*.json")):
-        raise StudyError([Problem(str(out / "trials"), f"{out} holds the trials of a study without arms (a study "
-                                                       "with arms keeps each arm's in a folder of its own): give "
-                                                       "another --out")])
+    refuse_plain_folder(out, "one with arms", "arm")
     t0 = time.perf_counter()
     if study.trials_plan is not None and study.trials_plan.needed is None:
         study = planned_study(study, out, workers=workers, scheduler=scheduler, kernel=kernel)

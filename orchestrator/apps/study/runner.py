@@ -132,6 +132,15 @@ def run_study(study: Study, out: Path, *, workers: int | None = None, scheduler:
     return StudyRun(out, len(plan.specs), ran, len(stored), failures, time.perf_counter() - t0, label)
 
 
+def refuse_plain_folder(out: Path, kind: str, parts: str) -> None:
+    """A study run in parts (sweep points, arms) keeps each part's trials in a folder of its own: a folder that
+    holds a plain study's trials is another study's."""
+    if any((Path(out) / "trials").glob("*.json")):
+        raise StudyError([Problem(str(Path(out) / "trials"), f"{out} holds the trials of a study that is not {kind} "
+                                                             f"(it keeps each {parts}'s in a folder of its own): "
+                                                             "give another --out")])
+
+
 def resolved_arm(study: Study) -> Study:
     """A fixed arm that keeps the practised arm's choice (``from: off``) with those choices read from the
     practised arm's combinations.csv (at the same sweep point); any other study as it is."""

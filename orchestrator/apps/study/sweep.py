@@ -28,7 +28,7 @@ from .analysis.text import md_table
 from .figures import _finish, _subject_colors
 from .inference import Interval, bootstrap_interval, trials_to_decide, verdict
 from .model import SWEEP_RULE, StudyError, SweepStudy
-from .runner import StudyRun, run_study
+from .runner import StudyRun, refuse_plain_folder, run_study
 
 SweepPoint = tuple[Any, ...]
 
@@ -59,10 +59,7 @@ def run_sweep(study: SweepStudy, out: Path, *, workers: int | None = None, sched
     The executor is the study's (``run_study``: serial, a pool of ``workers``, the Dask cluster at
     ``scheduler``); the results do not depend on it, nor on how often the sweep was interrupted."""
     out = Path(out)
-    if any((out / "trials").glob("*.json")):
-        raise StudyError([Problem(str(out / "trials"), f"{out} holds the trials of a study that is not a sweep "
-                                                       "(a sweep keeps each point's in a folder of its own): give "
-                                                       "another --out")])
+    refuse_plain_folder(out, "a sweep", "point")
     t0 = time.perf_counter()
     runs: list[StudyRun] = []
     for point in study.points():
