@@ -1,13 +1,13 @@
 """A trial in a process of its own: an FMU that crashes or hangs ends that process, not the command.
 
 ``Worker`` is one spawned process that runs calls sent to it (``teleop run --isolate`` uses one for
-its trial, a study's ``executors.ContainedPool`` several). Inside it, ``track`` wraps every call the
-master makes into a trial's components (set-up, initialisation, each step, terminate) so that a
-shared breadcrumb always says which component is in which call and at what simulation time. When
-the process dies (SIGSEGV, SIGABRT, ``exit`` inside an FMU) the parent reads the breadcrumb and says
-which component was being called; when a call does not return within the given wall time the parent
-kills the process and says which call hung. Neither changes what a trial computes: the wrapped calls
-are the same calls in the same order (the native kernel calls a wrapped component's ``advance``).
+its trial, a study's ``executors.ContainedPool`` several). Its call record (``engine.calls``: which
+component is in which call, at what simulation time) is in memory shared with the parent: the
+kernels note the stepping loop's calls, ``track`` the others (set-up, initialisation, terminate).
+When the process dies (SIGSEGV, SIGABRT, ``exit`` inside an FMU) the parent reads the record and
+says which component was being called; when a call does not return within the given wall time the
+parent kills the process and says which call hung. Neither changes what a trial computes: the
+calls are the same calls in the same order.
 
 The worker leaves when its parent does (it watches the parent's pid), so no FMU outlives a killed
 command; ``teleop run``'s worker is in a process group of its own, so a terminal's Ctrl-C reaches
@@ -24,20 +24,10 @@ import time
 from typing import Any, Callable
 
 from ..core.errors import TeleopError
+from ..engine.calls import ACTIVE, CALL, CALLS, LOOP_CALLS, CallRecord, current, note_into, where
 
-CALLS = ("", "setup", "set_parameters", "set_values", "get_values", "enter_initialization",
-         "exit_initialization", "bind", "push_inputs", "do_step", "pull_outputs", "advance", "terminate", "close")
-"""The component calls the breadcrumb names (index 0: no call under way)."""
-FMI_CALLS = {"setup": "fmi2Instantiate, fmi2SetupExperiment", "set_parameters": "fmi2Set*",
-             "set_values": "fmi2Set*", "get_values": "fmi2Get*", "enter_initialization": "fmi2EnterInitializationMode",
-             "exit_initialization": "fmi2ExitInitializationMode", "push_inputs": "fmi2SetReal",
-             "do_step": "fmi2DoStep", "pull_outputs": "fmi2GetReal", "advance": "fmi2SetReal, fmi2DoStep, fmi2GetReal",
-             "terminate": "fmi2Terminate", "close": "fmi2FreeInstance"}
-_STEP_CALLS = ("do_step", "advance")
-_LOOP_CALLS = ("push_inputs", "do_step", "pull_outputs", "advance")
-_COMPONENT, _CALL, _DONE, _TIME, _ACTIVE = range(5)
 POLL_S = 0.2
-"""How often a parent looks at its worker (its answer, its life, its breadcrumb)."""
+"""How often a parent looks at its worker (its answer, its life, its call record)."""
 ORPHAN_POLL_S = 1.0
 """How often a worker checks that its parent is still there."""
 
@@ -53,70 +43,53 @@ class TrialContained(TeleopError):
         """``signal SIGSEGV``, ``exit code 3`` or ``timeout``: what ended the process."""
 
 
-class _Crumb:
-    """This process's breadcrumb (set in a worker only): which component is in which call."""
+def _noted(record: CallRecord, k: int, call: str, fn: Callable[..., Any]) -> Callable[..., Any]:
+    """``fn`` writing the call record around its call (``engine.calls``)."""
+    view, code = record.view, float(CALLS.index(call))
 
-    def __init__(self, shared: Any, conn: Any) -> None:
-        self.shared, self.conn = shared, conn
-
-    def wrap(self, k: int, call: str, fn: Callable[..., Any]) -> Callable[..., Any]:
-        shared, code, stepping = self.shared, float(CALLS.index(call)), call in _STEP_CALLS
-
-        def called(*args: Any, **kwargs: Any) -> Any:
-            shared[_COMPONENT], shared[_CALL], shared[_ACTIVE] = k, code, 1.0
-            if stepping:
-                shared[_TIME] = args[0]
-            try:
-                return fn(*args, **kwargs)
-            finally:
-                shared[_ACTIVE] = 0.0
-                shared[_DONE] += 1.0
-        return called
+    def called(*args: Any, **kwargs: Any) -> Any:
+        view[0], view[1], view[4] = k, code, 1.0
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            view[4] = 0.0
+            view[2] += 1.0
+    return called
 
 
-_CRUMB: _Crumb | None = None
-"""Set by ``_serve`` in a worker process; None elsewhere, where ``track`` does nothing."""
+_CONN: Any = None
+"""In a worker: the pipe to its parent (``_serve``); None elsewhere."""
 
 
 def track(components: dict[str, Any]) -> None:
-    """In a worker: make every call into these components leave its breadcrumb (and tell the parent their
-    names). Elsewhere nothing: a trial run in the command's own process is not touched."""
-    crumb = _CRUMB
-    if crumb is None:
+    """Where a call record is kept (a worker's, or ``engine.kernel.crash.crash_report``'s in the command's own
+    process): name these components in it (and to the parent) and make every call into them outside the
+    stepping loop note itself (the kernels note the loop's calls themselves, at a few stores per call).
+    Elsewhere nothing: the trial is not touched."""
+    record = current()
+    if record is None:
         return
-    crumb.conn.send(("components", list(components)))
+    record.name_components(list(components))
+    if _CONN is not None:
+        _CONN.send(("components", list(components)))
     for k, comp in enumerate(components.values()):
         for call in CALLS[1:]:
-            if call in ("push_inputs", "do_step", "pull_outputs", "advance", "bind"):
-                continue
-            if callable(getattr(comp, call, None)):
-                setattr(comp, call, crumb.wrap(k, call, getattr(comp, call)))
-        _track_bind(crumb, k, comp)
-
-
-def _track_bind(crumb: _Crumb, k: int, comp: Any) -> None:
-    """``bind`` makes the per-step calls (as instance attributes): they are wrapped once it has."""
-    bind = comp.bind
-
-    def bound(*args: Any, **kwargs: Any) -> Any:
-        result = crumb.wrap(k, "bind", bind)(*args, **kwargs)
-        for call in ("push_inputs", "do_step", "pull_outputs", "advance"):
-            setattr(comp, call, crumb.wrap(k, call, getattr(comp, call)))
-        return result
-    comp.bind = bound
+            if call not in LOOP_CALLS and callable(getattr(comp, call, None)):
+                setattr(comp, call, _noted(record, k, call, getattr(comp, call)))
 
 
 # --- the worker's side ---------------------------------------------------------------------------
 def _serve(conn: Any, shared: Any, parent: int, own_group: bool) -> None:
     """A worker's life: run the calls its parent sends, answer each, leave on None, EOF or an orphaning."""
-    global _CRUMB
+    global _CONN
     if own_group:
         os.setpgrp()                 # a terminal's Ctrl-C reaches the parent, which passes it on once
         signal.signal(signal.SIGINT, signal.default_int_handler)    # even where the parent's was ignored
     else:
         signal.signal(signal.SIGINT, signal.SIG_IGN)    # a pool's: the study stops it with SIGTERM
     threading.Thread(target=_leave_with, args=(parent,), daemon=True, name="leave-with-parent").start()
-    _CRUMB = _Crumb(shared, conn)
+    _CONN = conn
+    note_into(CallRecord(shared))
     while True:
         try:
             job = conn.recv()
@@ -217,26 +190,18 @@ class Worker:
             self._seen, self._since = seen, now
         # Timed: a call under way, or the stepping loop between two steps (observers, the recorder); not the
         # time before the first call (FMU builds) nor after the last (results, plot.png written).
-        timed = self.whole_call or seen[_ACTIVE] != 0 or CALLS[int(seen[_CALL])] in _LOOP_CALLS
+        timed = self.whole_call or seen[ACTIVE] != 0 or CALLS[int(seen[CALL])] in LOOP_CALLS
         return timed and self.timeout is not None and now - self._since >= self.timeout
 
     def _where(self) -> tuple[str, str]:
-        """(in whose call, at what time) from the breadcrumb."""
-        k, what, t = int(self.shared[_COMPONENT]), CALLS[int(self.shared[_CALL])], self.shared[_TIME]
-        if not self.components or not what:
-            return "before any component was called (while the scenario was loaded or its FMUs built)", ""
-        name = self.components[k] if k < len(self.components) else f"#{k}"
-        when = f" at t = {t:.3f} s" if t or what in _STEP_CALLS else ""
-        if self.shared[_ACTIVE]:
-            fmi = f" ({FMI_CALLS[what]})" if what in FMI_CALLS else ""
-            return f"in component '{name}', its {what}{fmi}", when
-        return f"between component calls (the last: '{name}', its {what}, returned)", when
+        """(in whose call, at what time) from the call record."""
+        return where(self.shared, self.components)
 
     def _died(self) -> TrialContained:
         code = self.process.exitcode
         reason = f"signal {signal.Signals(-code).name}" if code is not None and code < 0 else f"exit code {code}"
         where, when = self._where()
-        mend = ("that component's code crashed: run it alone, or ask whoever made it" if self.shared[_CALL] else
+        mend = ("that component's code crashed: run it alone, or ask whoever made it" if self.shared[CALL] else
                 "nothing of a component ran: see whether something else ended the process (the system's "
                 "memory, a kill), then run the trial again")
         return TrialContained(f"the trial's process died ({reason}) {where}{when}; nothing of the trial was "
@@ -244,7 +209,7 @@ class Worker:
 
     def _hang(self) -> TrialContained:
         where, when = self._where()
-        who = "that component hangs" if self.shared[_CALL] else "the trial hangs"
+        who = "that component hangs" if self.shared[CALL] else "the trial hangs"
         return TrialContained(f"no answer {where}{when} for {self.timeout:g} s (the trial timeout): its process "
                               f"was killed; nothing of the trial was written; mend: {who}; give a longer "
                               "--trial-timeout if it is only slow", "timeout")

@@ -44,6 +44,7 @@ from typing import Any, Callable, Sequence
 from ..core.component import Component
 from ..core.structure import SystemStructure
 from ..core.values import BUFFER_KIND
+from .calls import CALLS, current
 from .fast_path import native_handle_of
 
 MACRO_STEP_FILE = "<teleop macro step>"
@@ -248,6 +249,11 @@ class FixedStepAlgorithm:
         for op in self.schedule:
             if isinstance(op, Keep):
                 self._keep(code, op)
+        record = current()
+        if record is not None and self.slots:      # whose call is under way, for a crash report (``engine.calls``)
+            code.env["notes"] = record.view
+            code.emit(f"notes[1] = {float(CALLS.index('advance'))}; notes[3] = t; notes[4] = 1.0", self.slots[0].name, 1)
+            emit_op = _noting(emit_op, {k: record.index(slot.name) for k, slot in enumerate(self.slots)})
         if self.jacobi and self.slots:
             code.emit("# Jacobi: every input from the outputs at the start of the step, then all step",
                       self.slots[0].name, 1)
@@ -269,6 +275,8 @@ class FixedStepAlgorithm:
             if not self.jacobi:
                 code.emit(f"# {slot.name}" + (f", every {slot.every} ticks" if slot.every > 1 else ""), slot.name, 1)
             code.when_due(slot, lambda indent, block=block: [emit_op(code, self.slots, op, indent) for op in block])
+        if record is not None and self.slots:
+            code.emit("notes[4] = 0.0", self.slots[-1].name, 1)
         return code
 
     def _keep(self, code: "_Code", op: Keep) -> None:
@@ -362,6 +370,16 @@ class _Code:
         exec(compile(factory, filename, "exec"), namespace)
         owner = {line + 1: comp for line, comp in self.owner.items()}   # the factory's def is line 1
         return namespace["_factory"](**self.env), "\n".join(lines) + "\n", owner
+
+
+def _noting(emit_op: Callable[..., None], index: dict[int, int]) -> Callable[..., None]:
+    """``emit_op`` with the call record's component index written before each component's step: one store
+    per component and step (the step's time and call are written once, at its start)."""
+    def emit(code: "_Code", slots: list[Slot], op: ScheduleOp, indent: int) -> None:
+        if isinstance(op, Advance) and index[op.slot] >= 0:
+            code.emit(f"notes[0] = {float(index[op.slot])}", slots[op.slot].name, indent)
+        emit_op(code, slots, op, indent)
+    return emit
 
 
 def _copy_of(buffer: Any) -> Any:

@@ -39,9 +39,13 @@
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
+#include <math.h>
+#include <signal.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include <unistd.h>
 
 typedef int (*set_real_fn)(void *, const unsigned int *, size_t, const double *);
 typedef int (*get_real_fn)(void *, const unsigned int *, size_t, double *);
@@ -73,6 +77,7 @@ typedef struct {
     long every;
     int a;                   /* FMU index, callable index, rule index, read kind */
     int owner;               /* component index, for error reports */
+    double who, call;        /* the call record's component and call (engine/calls.py); who < 0: not noted */
     double *dst, *src;
     PyObject *seq_dst, *seq_src, *fn, *dt, *di_obj, *sj_obj;   /* indices as objects: item access of any
                                                                   buffer (lists, memoryviews, ctypes arrays) */
@@ -120,10 +125,14 @@ typedef struct {
     PyObject *keep;           /* references: buffers, callables */
     Py_buffer *views;
     int n_views;
+    volatile double *notes;   /* the call record (note_into), or NULL */
+    Py_buffer notes_view;
 } Kernel;
 
 static void Kernel_dealloc(Kernel *self)
 {
+    if (self->notes)
+        PyBuffer_Release(&self->notes_view);
     for (int i = 0; i < self->n_views; i++)
         PyBuffer_Release(&self->views[i]);
     PyMem_Free(self->views);
@@ -386,6 +395,7 @@ static int parse_op(Kernel *self, Op *op, PyObject *t)
     op->code = (int)PyLong_AsLong(PyTuple_GET_ITEM(t, 0));
     op->every = PyLong_AsLong(PyTuple_GET_ITEM(t, 1));
     op->owner = (int)PyLong_AsLong(PyTuple_GET_ITEM(t, 2));
+    op->who = -1.0;          /* until note_into says whose call it is */
     if (PyErr_Occurred())
         return -1;
     switch (op->code) {
@@ -696,6 +706,26 @@ HOT void timed(Op *op, int64_t *mark)
     *mark = now;
 }
 
+/* The call record (engine/calls.py: component, call, done, time, active) around a component's call: a
+ * few stores, read only after the process died (the crash handler, or an isolated trial's parent). */
+HOT void note(volatile double *notes, const Op *op, double t)
+{
+    if (notes && op->who >= 0.0) {
+        notes[0] = op->who;
+        notes[1] = op->call;
+        notes[3] = t;
+        notes[4] = 1.0;
+    }
+}
+
+HOT void noted(volatile double *notes, const Op *op)
+{
+    if (notes && op->who >= 0.0) {
+        notes[4] = 0.0;
+        notes[2] += 1.0;
+    }
+}
+
 /* The step ops of tick (time t) from *pc on; GO_ON when the macro step is done, else why they halted
  * (*pc: after the op that halted, *st: an FMI status). */
 HOT int step_ops(Kernel *self, long tick, double t, int *pc, int sample, int64_t *mark, PyObject **t_obj,
@@ -716,7 +746,9 @@ HOT int step_ops(Kernel *self, long tick, double t, int *pc, int sample, int64_t
             memcpy(op->dst, op->src, op->n);
             break;
         case OP_TCALL:
+            note(self->notes, op, t);
             *st = typed_call(op);
+            noted(self->notes, op);
             if (sample)
                 timed(op, mark);
             if (*st) {
@@ -725,7 +757,9 @@ HOT int step_ops(Kernel *self, long tick, double t, int *pc, int sample, int64_t
             }
             break;
         case OP_SET: case OP_STEP: case OP_GET:
+            note(self->notes, op, t);
             *st = fmi_call(self, op, t);
+            noted(self->notes, op);
             if (sample)
                 timed(op, mark);
             if (*st) {
@@ -734,10 +768,12 @@ HOT int step_ops(Kernel *self, long tick, double t, int *pc, int sample, int64_t
             }
             break;
         case OP_CALL_ADV: case OP_CALL_TICK:
+            note(self->notes, op, t);
             if (call_op(op, tick, t, t_obj) < 0) {
                 *pc = p;
                 return HALT_ERROR;
             }
+            noted(self->notes, op);
             if (sample)
                 timed(op, mark);
             break;
@@ -828,16 +864,21 @@ HOT int observation_ops(Kernel *self, long tick, double t, int *pc, PyObject **t
         Op *op = &ops[p];
         switch (op->code) {
         case OP_READ:
+            note(self->notes, op, t);
             *st = do_read(self, op);
+            noted(self->notes, op);
             p++;
             if (*st)
                 halt = HALT_STATUS;
             break;
         case OP_PYREAD:
-            if (py_read(self, op) < 0)
+            note(self->notes, op, t);
+            if (py_read(self, op) < 0) {
                 halt = HALT_ERROR;
-            else
+            } else {
+                noted(self->notes, op);
                 p++;
+            }
             break;
         case OP_ROW_BEGIN:
             if (self->nrow >= self->cap) {   /* the wrapper empties the buffer and calls again */
@@ -1032,6 +1073,39 @@ static PyObject *Kernel_get_profile_every(Kernel *self, void *closure)
     return PyLong_FromLong(self->profile_every);
 }
 
+/* note_into(record, who, calls): before and after each op i whose who[i] >= 0, the kernel writes the
+ * call record (a writable buffer of at least five doubles; None: no more noting) with component who[i]
+ * and call calls[i] (engine/calls.py). */
+static PyObject *Kernel_note_into(Kernel *self, PyObject *args)
+{
+    PyObject *record, *who, *calls;
+    if (!PyArg_ParseTuple(args, "OO!O!", &record, &PyTuple_Type, &who, &PyTuple_Type, &calls))
+        return NULL;
+    if (PyTuple_GET_SIZE(who) != self->n_ops || PyTuple_GET_SIZE(calls) != self->n_ops) {
+        PyErr_SetString(PyExc_ValueError, "note_into: one component and one call per op");
+        return NULL;
+    }
+    if (self->notes) {
+        self->notes = NULL;
+        PyBuffer_Release(&self->notes_view);
+    }
+    if (record == Py_None)
+        Py_RETURN_NONE;
+    for (int i = 0; i < self->n_ops; i++) {
+        self->ops[i].who = PyFloat_AsDouble(PyTuple_GET_ITEM(who, i));
+        self->ops[i].call = PyFloat_AsDouble(PyTuple_GET_ITEM(calls, i));
+    }
+    if (PyErr_Occurred() || PyObject_GetBuffer(record, &self->notes_view, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) < 0)
+        return NULL;
+    if (self->notes_view.len < 5 * (Py_ssize_t)sizeof(double)) {
+        PyBuffer_Release(&self->notes_view);
+        PyErr_SetString(PyExc_ValueError, "note_into: the record holds five doubles");
+        return NULL;
+    }
+    self->notes = (volatile double *)self->notes_view.buf;
+    Py_RETURN_NONE;
+}
+
 /* clock_cost(n) -> ns per clock_gettime(CLOCK_MONOTONIC), over n calls: what profiling adds per timed call. */
 static PyObject *clock_cost(PyObject *module, PyObject *args)
 {
@@ -1046,8 +1120,272 @@ static PyObject *clock_cost(PyObject *module, PyObject *args)
     return PyFloat_FromDouble((double)(t1 - t0) / n + 0.0 * (double)sink);
 }
 
+/* --- the crash report ---------------------------------------------------------------------------
+ *
+ * A trial in the command's own process that an FMU crashes (engine/kernel/crash.py): on SIGSEGV, SIGBUS,
+ * SIGFPE, SIGILL or SIGABRT, one line on stderr from the call record, then the process ends by the
+ * signal. In the handler only async-signal-safe calls: write(2), sigaction, raise; the words are put
+ * together from strings copied beforehand (crash_watch, crash_names), as engine/calls.py's where()
+ * puts them. The handler found before (Python's faulthandler, when enabled) is put back and runs
+ * after ours, when the signal is raised again. */
+#define N_FATAL 5
+#define CRASH_LINE 2048
+static const int fatal_signals[N_FATAL] = {SIGSEGV, SIGBUS, SIGFPE, SIGILL, SIGABRT};
+static const char *const fatal_names[N_FATAL] = {"SIGSEGV", "SIGBUS", "SIGFPE", "SIGILL", "SIGABRT"};
+static struct sigaction crash_previous[N_FATAL];
+static int crash_installed;
+static volatile sig_atomic_t crash_reporting;
+static Py_buffer crash_view;
+static volatile double *crash_record;      /* NULL: not watching */
+static char **crash_calls, **crash_fmi, **crash_components, *crash_prefix, *crash_mend, *crash_folder;
+static int crash_n_calls, crash_n_fmi, crash_n_components;
+static char crash_line_buf[CRASH_LINE];
+static char *crash_stack;                  /* an alternate stack: a crash by stack overflow has none left */
+
+typedef struct { char *p, *end; } Line;
+
+static void put(Line *l, const char *s)
+{
+    while (s && *s && l->p < l->end)
+        *l->p++ = *s++;
+}
+
+/* t with three decimals, as Python's f"{t:.3f}" writes it (but for ties, which no step time is). */
+static void put_time(Line *l, double t)
+{
+    char digits[32];
+    int n = 0;
+    if (t != t) { put(l, "nan"); return; }
+    if (t < 0) { put(l, "-"); t = -t; }
+    if (t > 9e15) { put(l, "inf"); return; }
+    unsigned long long m = (unsigned long long)(t * 1000.0 + 0.5);
+    for (int i = 0; i < 3; i++, m /= 10)
+        digits[n++] = (char)('0' + m % 10);
+    digits[n++] = '.';
+    do { digits[n++] = (char)('0' + m % 10); m /= 10; } while (m);
+    while (n > 0 && l->p < l->end)
+        *l->p++ = digits[--n];
+}
+
+static const char *crash_item(char **items, int n, int i)
+{
+    return items && i >= 0 && i < n ? items[i] : "?";
+}
+
+/* <prefix> (signal SIGSEGV) in component 'bad', its do_step (fmi2DoStep) at t = 0.500 s; mend: ... */
+static size_t crash_line(int which)
+{
+    Line l = {crash_line_buf, crash_line_buf + CRASH_LINE - 1};
+    volatile double *r = crash_record;
+    int k = (int)r[0], call = (int)r[1], stepping;
+    const char *what = crash_item(crash_calls, crash_n_calls, call);
+    put(&l, crash_prefix);
+    put(&l, " (signal ");
+    put(&l, fatal_names[which]);
+    put(&l, ") ");
+    if (!crash_n_components || call <= 0) {
+        put(&l, "before any component was called (while the scenario was loaded or its FMUs built)");
+    } else {
+        put(&l, r[4] != 0.0 ? "in component '" : "between component calls (the last: '");
+        put(&l, crash_item(crash_components, crash_n_components, k));
+        put(&l, "', its ");
+        put(&l, what);
+        put(&l, r[4] != 0.0 ? crash_item(crash_fmi, crash_n_fmi, call) : ", returned)");
+        stepping = !strcmp(what, "do_step") || !strcmp(what, "advance");
+        if (r[3] != 0.0 || stepping) {
+            put(&l, " at t = ");
+            put_time(&l, r[3]);
+            put(&l, " s");
+        }
+    }
+    put(&l, "; mend: ");
+    put(&l, crash_mend);
+    *l.p++ = '\n';
+    return (size_t)(l.p - crash_line_buf);
+}
+
+static void crash_handler(int signum)
+{
+    int which = 0;
+    while (which < N_FATAL - 1 && fatal_signals[which] != signum)
+        which++;
+    if (!crash_reporting && crash_record) {
+        crash_reporting = 1;
+        size_t n = crash_line(which), done = 0;
+        while (done < n) {
+            ssize_t w = write(2, crash_line_buf + done, n - done);
+            if (w <= 0)
+                break;
+            done += (size_t)w;
+        }
+        if (crash_folder)
+            rmdir(crash_folder);          /* the result folder made for the trial, when still empty */
+    }
+    struct sigaction back = crash_previous[which];
+    if (back.sa_handler == SIG_IGN) {     /* a crash cannot be ignored: it would only come again */
+        back.sa_handler = SIG_DFL;
+        back.sa_flags = 0;
+    }
+    sigaction(signum, &back, NULL);
+    raise(signum);                        /* delivered on return, to the handler before ours or the default */
+}
+
+static void free_strings(char ***items, int *n)
+{
+    for (int i = 0; *items && i < *n; i++)
+        free((*items)[i]);
+    free(*items);
+    *items = NULL;
+    *n = 0;
+}
+
+/* A tuple of str as C strings (UTF-8, malloc'd: the handler reads them after Python may be gone). */
+static int copy_strings(PyObject *tuple, char ***items, int *n)
+{
+    Py_ssize_t size = PyTuple_GET_SIZE(tuple);
+    char **copy = calloc(size ? (size_t)size : 1, sizeof(char *));
+    if (!copy) { PyErr_NoMemory(); return -1; }
+    for (Py_ssize_t i = 0; i < size; i++) {
+        const char *u = PyUnicode_AsUTF8(PyTuple_GET_ITEM(tuple, i));
+        if (!u || !(copy[i] = strdup(u))) {
+            for (Py_ssize_t j = 0; j < i; j++)
+                free(copy[j]);
+            free(copy);
+            if (!PyErr_Occurred()) PyErr_NoMemory();
+            return -1;
+        }
+    }
+    char **old = *items;
+    int old_n = *n;
+    *items = copy;                        /* the new ones in place before the old ones go */
+    *n = (int)size;
+    free_strings(&old, &old_n);
+    return 0;
+}
+
+static char *copy_string(PyObject *s)
+{
+    const char *u = PyUnicode_AsUTF8(s);
+    char *copy = u ? strdup(u) : NULL;
+    if (u && !copy) PyErr_NoMemory();
+    return copy;
+}
+
+static int install_crash_handler(void)
+{
+    struct sigaction sa;
+    stack_t current;
+    if (crash_installed)
+        return 0;
+    if (sigaltstack(NULL, &current) == 0 && (current.ss_flags & SS_DISABLE)) {
+        stack_t ss = {.ss_size = 1 << 16, .ss_flags = 0};
+        if (!crash_stack)
+            crash_stack = malloc(ss.ss_size);
+        ss.ss_sp = crash_stack;
+        if (crash_stack)
+            sigaltstack(&ss, NULL);       /* none: a crash by stack overflow is not reported, the others are */
+    }
+    memset(&sa, 0, sizeof sa);
+    sa.sa_handler = crash_handler;
+    sa.sa_flags = SA_ONSTACK;
+    sigemptyset(&sa.sa_mask);
+    for (int i = 0; i < N_FATAL; i++) {
+        if (sigaction(fatal_signals[i], &sa, &crash_previous[i]) < 0) {
+            for (int j = 0; j < i; j++)
+                sigaction(fatal_signals[j], &crash_previous[j], NULL);
+            PyErr_SetFromErrno(PyExc_OSError);
+            return -1;
+        }
+    }
+    crash_installed = 1;
+    return 0;
+}
+
+static void release_crash_record(void)
+{
+    if (crash_record) {
+        crash_record = NULL;
+        PyBuffer_Release(&crash_view);
+    }
+}
+
+/* crash_watch(record, calls, fmi, prefix, mend, folder): report fatal signals from the record (five doubles);
+ * folder (str or None): removed after the report when it is empty */
+static PyObject *crash_watch(PyObject *module, PyObject *args)
+{
+    PyObject *record, *calls, *fmi, *prefix, *mend, *folder;
+    char *p, *m, *f = NULL;
+    if (!PyArg_ParseTuple(args, "OO!O!UUO", &record, &PyTuple_Type, &calls, &PyTuple_Type, &fmi, &prefix, &mend,
+                          &folder))
+        return NULL;
+    if (folder != Py_None && !(f = copy_string(folder)))
+        return NULL;
+    free(crash_folder);
+    crash_folder = f;
+    if (PyTuple_GET_SIZE(calls) != PyTuple_GET_SIZE(fmi)) {
+        PyErr_SetString(PyExc_ValueError, "crash_watch: one FMI label per call");
+        return NULL;
+    }
+    release_crash_record();
+    if (copy_strings(calls, &crash_calls, &crash_n_calls) < 0 || copy_strings(fmi, &crash_fmi, &crash_n_fmi) < 0)
+        return NULL;
+    if (!(p = copy_string(prefix)))
+        return NULL;
+    if (!(m = copy_string(mend))) {
+        free(p);
+        return NULL;
+    }
+    free(crash_prefix);
+    free(crash_mend);
+    crash_prefix = p;
+    crash_mend = m;
+    if (PyObject_GetBuffer(record, &crash_view, PyBUF_WRITABLE | PyBUF_C_CONTIGUOUS) < 0)
+        return NULL;
+    if (crash_view.len < 5 * (Py_ssize_t)sizeof(double)) {
+        PyBuffer_Release(&crash_view);
+        PyErr_SetString(PyExc_ValueError, "crash_watch: the record holds five doubles");
+        return NULL;
+    }
+    if (install_crash_handler() < 0) {
+        PyBuffer_Release(&crash_view);
+        return NULL;
+    }
+    crash_reporting = 0;
+    crash_record = (volatile double *)crash_view.buf;
+    Py_RETURN_NONE;
+}
+
+/* crash_names(names): the components the record's indices stand for */
+static PyObject *crash_names(PyObject *module, PyObject *args)
+{
+    PyObject *names;
+    if (!PyArg_ParseTuple(args, "O!", &PyTuple_Type, &names))
+        return NULL;
+    if (copy_strings(names, &crash_components, &crash_n_components) < 0)
+        return NULL;
+    Py_RETURN_NONE;
+}
+
+/* crash_unwatch(): the handlers found before back in place */
+static PyObject *crash_unwatch(PyObject *module, PyObject *noargs)
+{
+    if (crash_installed) {
+        for (int i = 0; i < N_FATAL; i++)
+            sigaction(fatal_signals[i], &crash_previous[i], NULL);
+        crash_installed = 0;
+    }
+    release_crash_record();
+    free_strings(&crash_components, &crash_n_components);
+    free(crash_folder);
+    crash_folder = NULL;
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef module_methods[] = {
     {"clock_cost", clock_cost, METH_VARARGS, "ns per clock read, over n reads"},
+    {"crash_watch", crash_watch, METH_VARARGS, "crash_watch(record, calls, fmi, prefix, mend, folder): report fatal signals"},
+    {"crash_names", crash_names, METH_VARARGS, "crash_names(names): the record's components"},
+    {"crash_unwatch", crash_unwatch, METH_NOARGS, "stop reporting fatal signals"},
     {NULL}
 };
 
@@ -1055,6 +1393,7 @@ static PyMethodDef Kernel_methods[] = {
     {"run", (PyCFunction)Kernel_run, METH_VARARGS, "run(n_end) -> (reason, tick)"},
     {"take_rows", (PyCFunction)Kernel_take_rows, METH_VARARGS, "recorded rows since the last call"},
     {"profile", (PyCFunction)Kernel_profile, METH_NOARGS, "[(ns, calls, outlier ns, outliers)] per op"},
+    {"note_into", (PyCFunction)Kernel_note_into, METH_VARARGS, "note_into(record, who, calls): keep the call record"},
     {NULL}
 };
 

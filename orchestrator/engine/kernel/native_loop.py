@@ -27,6 +27,7 @@ from array import array
 from typing import Any, Callable
 
 from ..algorithm import Advance, Copy, Keep
+from ..calls import CALLS, CallRecord, current
 from ..fast_path import native_handle_of, native_reads_of
 from . import _native
 from .plans import RecordPlan, StopPlan, Unsupported
@@ -225,6 +226,21 @@ def _stop_ops(p: Program, execution: Any, plan: StopPlan, verdict: Callable[[str
         p.obs_ops[k] = (*p.obs_ops[k][:-1], end)
 
 
+def _notes(p: Program, record: CallRecord) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """Per op, whose call the kernel notes in ``record`` (-1: none, e.g. a copy) and which (``calls.CALLS``)."""
+    calls = {_N.OP_SET: "push_inputs", _N.OP_STEP: "do_step", _N.OP_GET: "pull_outputs", _N.OP_CALL_ADV: "advance",
+             _N.OP_READ: "get_values", _N.OP_PYREAD: "get_values"}
+    who, what = [], []
+    for i, op in enumerate([*p.step_ops, *p.obs_ops]):
+        call = calls.get(op[0])
+        if op[0] == _N.OP_TCALL:
+            call = "push_inputs" if "Set" in p.checks[i][1] else "pull_outputs"
+        k = record.index(p.owners[i]) if call is not None and p.owners[i] is not None else -1
+        who.append(float(k))
+        what.append(float(CALLS.index(call)) if k >= 0 else 0.0)
+    return tuple(who), tuple(what)
+
+
 class NativeLoop:
     """Runs the program to the end of the run or a stop; ``tick`` is where it is (see the module docstring)."""
 
@@ -240,6 +256,9 @@ class NativeLoop:
         self.kernel_obj = _N.Kernel(p.fmus, p.step_ops, p.obs_ops, s.start_time, s.step, s.record_every, p.n_vals,
                                     self._rows if p.recorder is not None else None, self._times, p.ncols)
         self.kernel_obj.profile_every = profile_every
+        record = current()
+        if record is not None:
+            self.kernel_obj.note_into(record.buffer, *_notes(p, record))
         self.profile_every = profile_every
         self.tick = 0
         self.kernel_seconds = 0.0
