@@ -260,36 +260,66 @@ class _Signals:
             signal.signal(sig, previous)
 
 
-def run_isolated(fn: Callable[..., Any], *args: Any, timeout: float | None = None, **kwargs: Any) -> Any:
-    """``fn(*args, **kwargs)`` in a worker of its own: its value, its exception, or ``TrialContained`` when
-    the worker died or a component call hung for ``timeout`` seconds. The first Ctrl-C (SIGTERM) is
-    passed to the worker, whose trial then ends 'interrupted' as in the command's own process; a
-    second kills the worker (a trial stuck in an FMU cannot end by itself)."""
-    from ..engine.interrupt import Interrupted
+class Contained:
+    """Calls run one after another in a worker process (one for them all, replaced after one died or hung), as
+    ``run_isolated`` runs its one: while in the block, the first Ctrl-C (SIGTERM) is passed to the worker,
+    whose trial then ends 'interrupted' as in the command's own process, and a second kills the worker (a
+    trial stuck in an FMU cannot end by itself)."""
 
-    signals = _Signals()
-    worker: Worker | None = None
-    try:
-        with signals:
-            signals.worker = worker = Worker(own_group=True, timeout=timeout)
-            if signals.count:            # a signal while the worker started: nothing ran
-                raise Interrupted(f"interrupted ({signals.name}) before the trial started; nothing was written")
-            worker.submit(fn, *args, **kwargs)
-            while True:
-                if signals.count > 1:
-                    worker.kill()
-                    raise Interrupted(f"interrupted ({signals.name}) twice: the trial did not end at the first, "
-                                      "so its process was killed; nothing of the trial was written")
-                got = worker.poll()
-                if got is None:
-                    continue
-                kind, value = got
-                if kind == "ok":
-                    return value
-                if isinstance(value, TrialContained) and signals.count:
+    def __init__(self, timeout: float | None = None) -> None:
+        self.timeout = timeout
+        self.signals = _Signals()
+        self.worker: Worker | None = None
+
+    def __enter__(self) -> "Contained":
+        self.signals.__enter__()
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        try:
+            self.signals.__exit__(*exc)
+        finally:
+            if self.worker is not None:
+                self.worker.stop()
+
+    def call(self, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        """``fn(*args, **kwargs)`` in the worker: its value, its exception, or ``TrialContained`` when the
+        worker died or a component call hung for ``timeout`` seconds (the next call gets a fresh worker)."""
+        from ..engine.interrupt import Interrupted
+
+        signals = self.signals
+        if self.worker is None:
+            signals.worker = self.worker = Worker(own_group=True, timeout=self.timeout)
+        if signals.count:                # a signal while the worker started, or between calls: nothing ran
+            raise Interrupted(f"interrupted ({signals.name}) before the trial started; nothing was written")
+        worker = self.worker
+        worker.submit(fn, *args, **kwargs)
+        while True:
+            if signals.count > 1:
+                self._drop()
+                raise Interrupted(f"interrupted ({signals.name}) twice: the trial did not end at the first, "
+                                  "so its process was killed; nothing of the trial was written")
+            got = worker.poll()
+            if got is None:
+                continue
+            kind, value = got
+            if kind == "ok":
+                return value
+            if isinstance(value, TrialContained):
+                self._drop()
+                if signals.count:
                     raise Interrupted(f"interrupted ({signals.name}); the trial's process ended ({value.reason}) "
                                       "before it could say so; nothing of the trial was written") from None
-                raise value
-    finally:
-        if worker is not None:
-            worker.stop()
+            raise value
+
+    def _drop(self) -> None:
+        if self.worker is not None:
+            self.worker.stop()
+        self.worker = self.signals.worker = None
+
+
+def run_isolated(fn: Callable[..., Any], *args: Any, timeout: float | None = None, **kwargs: Any) -> Any:
+    """``fn(*args, **kwargs)`` in a worker of its own (``Contained``): its value, its exception, or
+    ``TrialContained`` when the worker died or a component call hung for ``timeout`` seconds."""
+    with Contained(timeout) as contained:
+        return contained.call(fn, *args, **kwargs)

@@ -12,7 +12,11 @@ same rows of the new trace: the first time it diverges, the largest absolute
 and relative difference, and whether all of it stays within the baseline's
 tolerance (``abs + rel * |baseline|``). ``identical`` and ``within
 tolerance`` pass; ``REGRESSION`` and ``error`` (a missing or corrupt baseline,
-a run that failed) do not.
+a run that failed, a trial whose process an FMU crashed or hung) do not.
+
+Each trial runs in a worker process (one for the whole regression, replaced after a trial killed it):
+an FMU that crashes or hangs fails its scenario, with the component, the call and the signal or the
+timeout, and the other scenarios still run and compare.
 """
 from __future__ import annotations
 
@@ -205,39 +209,79 @@ def compare(baseline: dict[str, Any], summary: dict[str, Any], trace: Path) -> C
                       summary_changes, provenance)
 
 
+TRIAL_TIMEOUT = 600.0
+"""Seconds a component call of a regression trial may take before its process is killed (``--trial-timeout``)."""
+
+
 def run_and_compare(scenarios: list[Path], baselines: Path, out: Path, update: bool,
-                    kernel: str | None = None) -> list[Comparison]:
+                    kernel: str | None = None, *, contained: bool = True,
+                    timeout: float | None = TRIAL_TIMEOUT) -> list[Comparison]:
+    """Each scenario run and compared with its baseline (or stored as it, with ``update``). ``contained``: the
+    trials run in a worker process (``apps.isolate.Contained``, one for all of them), so that one whose
+    FMU crashes or hangs for ``timeout`` seconds is that scenario's ``error`` (run once more in a fresh
+    process first) and the others still run."""
+    from .isolate import Contained
+    from .paper import load_scenario
+
+    results = []
+    with Contained(timeout) if contained else contextlib.nullcontext() as worker:
+        for path in scenarios:
+            name = load_scenario(path).structure.name      # a wrong file stops the command, as before any run
+            run_dir = out / name
+            summary = _trial(worker, path, run_dir, kernel)
+            if isinstance(summary, Comparison):
+                results.append(summary)
+            elif summary["outcome"] == INTERRUPTED:         # never compared, never a baseline
+                raise Interrupted(f"interrupted during {name}: no baseline was compared or rewritten; its trace "
+                                  f"so far is in {run_dir}")
+            elif summary["outcome"] == "error":
+                results.append(Comparison(name, "error", summary["error"]["message"]))
+            else:
+                results.append(_compared(summary, baselines, run_dir, update))
+    return results
+
+
+def _trial(worker: Any, path: Path, run_dir: Path, kernel: str | None) -> dict[str, Any] | Comparison:
+    """The trial's summary; in ``worker`` (an ``isolate.Contained``; None: here), whose death or hang is its
+    error, after a second try in a fresh process."""
+    from .isolate import TrialContained
+
+    if worker is None:
+        return trial_summary(path, run_dir, kernel)
+    try:
+        return worker.call(trial_summary, path, run_dir, kernel)
+    except TrialContained as first:
+        try:
+            return worker.call(trial_summary, path, run_dir, kernel)
+        except TrialContained as e:
+            again = "the same way" if e.reason == first.reason else f"the first time by {first.reason}"
+            return Comparison(run_dir.name, "error", f"{e} (it failed {again} in a fresh process before)")
+
+
+def trial_summary(path: Path, run_dir: Path, kernel: str | None) -> dict[str, Any]:
+    """One regression trial: its summary; trace.csv and summary.json in ``run_dir``. Module-level: a contained
+    trial's worker calls it."""
     from .paper import load_scenario
     from .run import run_trial
 
-    results = []
-    for path in scenarios:
-        scenario = load_scenario(path)
-        name = scenario.structure.name
-        run_dir = out / name
-        trial = run_trial(scenario, run_dir, plot=False, kernel=kernel)
-        if trial.summary["outcome"] == INTERRUPTED:     # never compared, never a baseline
-            raise Interrupted(f"interrupted during {name}: no baseline was compared or rewritten; its trace "
-                              f"so far is in {run_dir}")
-        if trial.summary["outcome"] == "error":
-            results.append(Comparison(name, "error", trial.summary["error"]["message"]))
-            continue
-        target = baseline_path(baselines, name)
-        if update:
-            try:                           # keep the tolerance a baseline states
-                old = read_baseline(target)["tolerance"] if target.is_file() else None
-            except BaselineError:
-                old = None
-            write_baseline(target, trial.summary, run_dir / "trace.csv", old)
-            results.append(Comparison(name, "updated", str(target)))
-            continue
-        try:
-            baseline = read_baseline(target)
-        except BaselineError as e:
-            results.append(Comparison(name, "error", str(e)))
-            continue
-        results.append(compare(baseline, trial.summary, run_dir / "trace.csv"))
-    return results
+    return run_trial(load_scenario(path), run_dir, plot=False, kernel=kernel).summary
+
+
+def _compared(summary: dict[str, Any], baselines: Path, run_dir: Path, update: bool) -> Comparison:
+    name = summary["scenario"]
+    target = baseline_path(baselines, name)
+    if update:
+        try:                           # keep the tolerance a baseline states
+            old = read_baseline(target)["tolerance"] if target.is_file() else None
+        except BaselineError:
+            old = None
+        write_baseline(target, summary, run_dir / "trace.csv", old)
+        return Comparison(name, "updated", str(target))
+    try:
+        baseline = read_baseline(target)
+    except BaselineError as e:
+        return Comparison(name, "error", str(e))
+    return compare(baseline, summary, run_dir / "trace.csv")
 
 
 def format_table(results: list[Comparison]) -> str:
@@ -261,14 +305,16 @@ def format_table(results: list[Comparison]) -> str:
     return "\n".join(lines)
 
 
-def regress(scenarios: list[Path], baselines: Path, out: Path, update: bool, kernel: str | None = None
-            ) -> list[Comparison]:
+def regress(scenarios: list[Path], baselines: Path, out: Path, update: bool, kernel: str | None = None, *,
+            contained: bool = True, timeout: float | None = TRIAL_TIMEOUT) -> list[Comparison]:
     """Run and compare (or, with ``update``, rewrite the baselines of) ``scenarios``; writes out/report.json.
 
-    With ``update`` the runs go to a temporary folder: only the baselines are kept.
+    With ``update`` the runs go to a temporary folder: only the baselines are kept. ``contained`` and
+    ``timeout``: see ``run_and_compare``.
     """
     with tempfile.TemporaryDirectory() if update else contextlib.nullcontext(out) as run_root:
-        results = run_and_compare(scenarios, baselines, Path(run_root), update, kernel)
+        results = run_and_compare(scenarios, baselines, Path(run_root), update, kernel, contained=contained,
+                                  timeout=timeout)
     out.mkdir(parents=True, exist_ok=True)
     write_json(out / "report.json", {
         "baselines": str(baselines),

@@ -5,7 +5,7 @@ from pathlib import Path
 from typing import Any
 
 from ...core.errors import TeleopError
-from ..arguments import checked_kernel, kernel_arg
+from ..arguments import checked_kernel, kernel_arg, positive_seconds
 
 
 def register(sub: Any) -> None:
@@ -18,12 +18,15 @@ def register(sub: Any) -> None:
                    help="rewrite the baselines of the scenarios named (all shipped ones with --all)")
     p.add_argument("--all", action="store_true", help="with --update: rewrite every shipped baseline")
     kernel_arg(p)
+    p.add_argument("--trial-timeout", type=positive_seconds, default=None, metavar="SECONDS",
+                   help="a component call of a trial that does not return within SECONDS fails that scenario "
+                        "(its process is killed; the others still run; default: 600)")
     p.set_defaults(func=_cmd_regress)
 
 
 def _cmd_regress(args: Any) -> int:
     # The runs' whole chain loads here, not for ``teleop --help``.
-    from ...apps.regress import DEFAULT_BASELINES, DEFAULT_SCENARIOS, format_table, passed, regress
+    from ...apps.regress import DEFAULT_BASELINES, DEFAULT_SCENARIOS, TRIAL_TIMEOUT, format_table, passed, regress
     from ...formats.results import prepare_out_dir
 
     if args.update and not args.scenarios and not args.all:
@@ -32,7 +35,7 @@ def _cmd_regress(args: Any) -> int:
     kernel = checked_kernel(args)
     out = prepare_out_dir(args.out or Path("results") / "regress", force=True)     # a scratch folder, rewritten
     results = regress([Path(s) for s in args.scenarios] or DEFAULT_SCENARIOS, args.baseline or DEFAULT_BASELINES, out,
-                      args.update, kernel)
+                      args.update, kernel, timeout=args.trial_timeout or TRIAL_TIMEOUT)
     print(format_table(results))
     print(f"report: {out / 'report.json'}")
     return 0 if passed(results) else 1
