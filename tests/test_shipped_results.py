@@ -39,7 +39,7 @@ def _label(folder: Path) -> str:
 
 
 def test_results_with_their_trials_are_shipped():
-    assert "study-results/population" in [_label(f) for f in SHIPPED]
+    assert {"study-results/population", "ofc-results/study-paper-ofc"} <= {_label(f) for f in SHIPPED}
 
 
 @pytest.fixture(scope="module", params=SHIPPED, ids=_label)
@@ -91,24 +91,29 @@ def test_the_shipped_figures_are_drawn_again_to_the_same_bytes(rederived):
 
 
 WITHOUT_TRIALS = sorted(p.parent for p in DOCS.rglob("combinations.csv") if p.parent not in SHIPPED)
-"""Shipped results that kept their combinations and practice but not their trials (docs/ofc-results.md)."""
+"""Shipped results that kept their combinations but not their trials: none (each would say so)."""
 
 
-def test_results_without_their_trials_say_so():
-    assert "ofc-results/study-paper-ofc" in [_label(f) for f in WITHOUT_TRIALS]
-    for folder in WITHOUT_TRIALS:       # a result shipped without its trials says what cannot come back
-        assert "cannot be derived again" in (folder / "report.md").read_text(encoding="utf-8")
+def test_every_shipped_result_carries_its_trials():
+    assert "ofc-results/study-paper-ofc" in [_label(f) for f in SHIPPED]
+    assert not WITHOUT_TRIALS, [_label(f) for f in WITHOUT_TRIALS]
 
 
-@pytest.mark.parametrize("folder", WITHOUT_TRIALS, ids=_label)
-def test_a_result_without_trials_draws_its_table_figures_again(folder, tmp_path):
-    drawn = table_figures(folder, tmp_path)
-    assert sorted(drawn.values()) == sorted(p.name for p in folder.glob("*.png"))    # Fig. 7a needs the trials
+def test_a_result_without_trials_draws_its_table_figures_again(tmp_path):
+    """What a folder of combinations.csv and practice.csv alone gives (the registered OFC study's as it was first
+    shipped): every figure but Fig. 7a, which needs the trials."""
+    folder = DOCS / "ofc-results" / "study-paper-ofc"
+    tables = tmp_path / "tables"
+    tables.mkdir()
+    for name in ("combinations.csv", "practice.csv"):
+        shutil.copy(folder / name, tables / name)
+    drawn = table_figures(tables, tmp_path / "drawn")
+    assert sorted(drawn.values()) == sorted(p.name for p in folder.glob("*.png") if not p.name.startswith("fig7a"))
     if matplotlib.__version__ != FIGURES_DRAWN_WITH:
         pytest.skip(f"the shipped figures were drawn by matplotlib {FIGURES_DRAWN_WITH}, this is "
                     f"{matplotlib.__version__}")
     for name in drawn.values():
-        assert (tmp_path / name).read_bytes() == (folder / name).read_bytes(), f"{_label(folder)}/{name}"
+        assert (tmp_path / "drawn" / name).read_bytes() == (folder / name).read_bytes(), name
 
 
 def test_a_changed_trial_shows_in_the_rederived_tables(tmp_path):
