@@ -13,6 +13,7 @@ from conftest import ROOT, SCENARIOS, kill_study_when, study_command
 
 from orchestrator.apps.study.model import StudyError, load_study
 from orchestrator.apps.study.runner import run_study
+from orchestrator.apps.study.store import DIGEST, record_digest
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.timeout(600)]
 
@@ -94,6 +95,7 @@ def test_a_folder_of_the_other_pairing_is_refused(paired, tmp_path):
     source = next((out / "trials").glob("s4-lisa-on-ff-velocity-paired-test-01.json"))
     record = json.loads(source.read_text())
     record["key"] = record["key"].replace("-paired", "")
+    record[DIGEST] = record_digest(record)          # as an unpaired study would have stored it
     (other / f"{record['key']}.json").write_text(json.dumps(record))
     with pytest.raises(StudyError, match="a trial of an unpaired study .* says `pairing: sections`: remove that line"):
         run_study(load_study(path).subset([4]), other.parent, workers=1, progress=False)

@@ -16,7 +16,7 @@ from orchestrator.apps.study.cluster import loopback_cluster
 from orchestrator.apps.study.executors import StudyRunError
 from orchestrator.apps.study.model import StudyError, load_study
 from orchestrator.apps.study.runner import run_study
-from orchestrator.apps.study.store import read_journal
+from orchestrator.apps.study.store import DIGEST, read_journal, record_digest
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.timeout(900)]
 
@@ -128,6 +128,7 @@ def test_results_of_another_study_or_other_fmus_are_refused(serial, tmp_path):
     path = next((out / "trials").glob("s4-*.json"))
     record = json.loads(path.read_text())
     record["summary"]["fmus"]["pilot"] = "0" * 64
+    record[DIGEST] = record_digest(record)       # as that build stored it: whole, only not of this machine
     path.write_text(json.dumps(record))
     with pytest.raises(StudyError, match="made by other FMUs or code: .*component 'pilot' on FMU Pilot"):
         run_study(load_study(SMOKE), out, workers=1, progress=False)
@@ -135,6 +136,7 @@ def test_results_of_another_study_or_other_fmus_are_refused(serial, tmp_path):
     record["summary"]["fmus"]["pilot"] = json.loads((serial / "trials" / path.name).read_text())["summary"]["fmus"][
         "pilot"]
     record["code_sha256"] = "f" * 64
+    record[DIGEST] = record_digest(record)
     path.write_text(json.dumps(record))
     with pytest.raises(StudyError, match="made by other FMUs or code: .*other teleop-cosim trial code"):
         run_study(load_study(SMOKE), out, workers=1, progress=False)
