@@ -47,7 +47,8 @@ def test_serial_run_writes_every_output(serial):
     assert len((serial / "combinations.csv").read_text().splitlines()) == 1 + 4
     report = (serial / "report.md").read_text()
     assert "## The paper's findings" in report and "![gains](fig8_gains.png)" in report
-    assert {r["execution"]["pid"] for r in records(serial).values()} == {os.getpid()}
+    pids = {r["execution"]["pid"] for r in records(serial).values()}    # one worker process, not this one
+    assert len(pids) == 1 and os.getpid() not in pids
 
 
 def test_pool_gives_the_same_bytes(serial, tmp_path):

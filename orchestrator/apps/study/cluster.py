@@ -33,9 +33,10 @@ def _dask(*args: str) -> list[str]:
 
 
 @contextmanager
-def loopback_cluster(n_workers: int = 2, *, env: dict[str, str] | None = None,
+def loopback_cluster(n_workers: int = 2, *, env: dict[str, str] | None = None, nanny: bool = False,
                      timeout: float = 90.0) -> Iterator[str]:
-    """Start a scheduler and ``n_workers`` single-thread worker processes on 127.0.0.1; yield its address."""
+    """Start a scheduler and ``n_workers`` single-thread worker processes on 127.0.0.1; yield its address.
+    ``nanny``: each worker under a nanny that starts it again when it dies (as `dask worker` does by default)."""
     from distributed import Client
 
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", **(env or {})}
@@ -60,7 +61,8 @@ def loopback_cluster(n_workers: int = 2, *, env: dict[str, str] | None = None,
             for i in range(n_workers):
                 logs.append(open(Path(tmp) / f"worker-{i}.log", "wb"))
                 procs.append(subprocess.Popen(
-                    _dask("worker", address, "--nthreads", "1", "--no-nanny", "--name", f"teleop-{i}",
+                    _dask("worker", address, "--nthreads", "1", "--nanny" if nanny else "--no-nanny",
+                          "--name", f"teleop-{i}",
                           "--local-directory", str(Path(tmp) / f"worker-{i}"), "--no-dashboard"),
                     env=env, stdout=logs[-1], stderr=subprocess.STDOUT))
             with Client(address, timeout="30s") as client:

@@ -1,4 +1,4 @@
-"""Where a study's trials run: serially here, on a process pool, or on a Dask cluster.
+"""Where a study's trials run: on a process pool (of one worker: serially), or on a Dask cluster.
 
 Each is a ``concurrent.futures.Executor``; the study submits trials as plain data
 (``trial.execute_trial`` and a ``TrialSpec``), so the results do not depend on which runs them.
@@ -22,20 +22,6 @@ if TYPE_CHECKING:
 
 class StudyRunError(TeleopError):
     """A study stopped while running (a worker failed or ran other FMU builds); what is stored stays."""
-
-
-class SerialExecutor(cf.Executor):
-    """Runs each submitted call at once, in this process; a finished Future comes back."""
-
-    def submit(self, fn: Callable[..., Any], /, *args: Any, **kwargs: Any) -> cf.Future:
-        future: cf.Future = cf.Future()
-        try:
-            future.set_result(fn(*args, **kwargs))
-        except BaseException as e:  # noqa: BLE001 - handed to the caller through the Future
-            if isinstance(e, KeyboardInterrupt):
-                raise
-            future.set_exception(e)
-        return future
 
 
 TRIAL_TIMEOUT_S = 600.0
@@ -154,6 +140,27 @@ class ContainedPool(cf.Executor):
         self._running, self._idle = {}, []
 
 
+def trial_result(future: cf.Future) -> Any:
+    """A submitted trial's record; ``TrialContained`` too when Dask gave the trial up because the workers that
+    ran it died (``KilledWorker``: an FMU's segfault, run on every worker Dask tried), so that a Dask study
+    contains such a trial as a pool does (runner: once more, then an error row) rather than stop."""
+    try:
+        return future.result()
+    except Exception as e:
+        killed = getattr(sys.modules.get("distributed.scheduler"), "KilledWorker", None)
+        if killed is None or not isinstance(e, killed):
+            raise
+        # The worker's process is gone, and with it which component was in which call: a breadcrumb there (as
+        # a pool's workers keep, apps.isolate.track) would cost every Dask trial the native kernel's fast path
+        # (about 1.4 times the time) for the rare trial that crashes. Dask's own retries (its scheduler's
+        # allowed-failures) each ran the trial in a fresh worker process already.
+        raise TrialContained(f"the Dask workers that ran the trial died while it ran, and Dask gave it up "
+                             f"(KilledWorker: {e}); which component was stepping died with them; nothing of the "
+                             "trial was written; mend: see the workers' logs (the nanny's line says the signal), "
+                             "or run the study on this machine (--workers) to have the component named",
+                             "dask worker died") from None
+
+
 def contained_record(spec: Any, error: TrialContained) -> dict[str, Any]:
     """The record of a trial whose worker died or hung twice: outcome ``error`` with the reason, the
     scenario as it would have run; never stored, so a resumed study runs that trial again."""
@@ -229,7 +236,10 @@ def make_executor(workers: int | None, scheduler: str | None) -> tuple[cf.Execut
         return executor, capacity, f"dask {scheduler}"
     n = workers or os.cpu_count() or 1
     if n == 1:
-        return SerialExecutor(), lambda: 1, "serial"
+        # One worker process, not this one: an FMU that crashes or hangs fails its trial only, as on a pool
+        # (run here, it would end the study). The same trials in the same order, the same bytes; the cost is
+        # one worker's start (about a second) per study.
+        return ContainedPool(1, trial_timeout()), lambda: 1, "serial"
     # spawn: workers start clean, as Dask's do; nothing of this process's state reaches a trial.
     # The workers ignore a terminal's Ctrl-C (it reaches the whole process group) except while a trial
     # runs, which then ends cleanly; the study stops them with SIGTERM (shutdown(interrupted=True)).

@@ -45,6 +45,7 @@ from .executors import (
     make_executor,
     progress_bar,
     shutdown,
+    trial_result,
 )
 from .figures import write_figures
 from .model import (
@@ -100,7 +101,7 @@ def run_study(study: Study, out: Path, *, workers: int | None = None, scheduler:
               progress: bool = True, kernel: str | None = None) -> StudyRun:
     """Run every trial not yet stored in ``out``, then write the tables, figures and report.
 
-    ``workers=1`` runs serially in this process; otherwise a process pool of ``workers``
+    ``workers=1`` runs serially, in one worker process; otherwise a process pool of ``workers``
     (default: the cores), or the Dask cluster at ``scheduler``. The results do not depend on which,
     nor on the stepping ``kernel`` the workers use (None: native where it was built).
     """
@@ -217,7 +218,7 @@ def _run_queue(study: Study, queue: deque[TrialSpec], records: dict[str, dict[st
             for future in sorted(done, key=lambda f: in_flight[f].key):
                 spec = in_flight.pop(future)
                 try:
-                    record = future.result()
+                    record = trial_result(future)     # a Dask worker's death: TrialContained
                 except TrialContained as e:     # its worker died or hung: once more in a fresh one, then failed
                     store.log("contained", key=spec.key, reason=e.reason, message=str(e))
                     if spec.key not in retried:

@@ -1,0 +1,119 @@
+"""A serial study (``--workers 1``) contains a trial whose FMU crashes: the trial runs in a worker process of
+the study's, the Crash test FMU (tests/fmus/c/crash.c) segfaults in its doStep there, the trial runs once
+more in a fresh worker, crashes again and is an error row that is not stored; the other trials are those
+of an undisturbed study, byte for byte, and a resume runs only the crashed trial. Real processes, a real
+segfault; one subject, one combination, four trials."""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import ROOT, SCENARIOS, built_test_fmu
+
+pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.timeout(900)]
+
+CRASHED = "s3-lisa-off-fb-velocity-test-01"
+"""The trial given a component that crashes: a measured one, so the practice and the gain do not change."""
+OUTPUTS = ("trials.csv", "combinations.csv", "practice.csv", "report.md")
+
+DRIVER = """
+import dataclasses, sys
+from pathlib import Path
+from orchestrator.apps.study.model import Study, load_study
+from orchestrator.apps.study.runner import run_study
+
+study_file, out, crash_fmu, key, scheduler = sys.argv[1:]
+trial_spec = Study.trial_spec
+
+def with_crash(self, combo, phase, gain, index):
+    # The study itself, one trial of it given one more component: a Crash FMU that segfaults at t = 0.5 s.
+    spec = trial_spec(self, combo, phase, gain, index)
+    if spec.key != key:
+        return spec
+    return dataclasses.replace(spec, text=spec.text + (
+        f"components:\\n  crash: {{fmu: {crash_fmu}, parameters: {{crash_at: 0.5}}}}\\n"
+        "order: [pilot, human, lisa, forceplate, robot, mapping, task, crash]\\n"))
+
+Study.trial_spec = with_crash
+run = run_study(load_study(Path(study_file)).subset([3]), Path(out), progress=False,
+                **({"scheduler": scheduler} if scheduler != "-" else {"workers": 1}))
+print(f"ran {run.ran} reused {run.reused} failures {run.failures} on {run.executor}")
+"""
+
+
+def tiny_study(folder: Path) -> Path:
+    """The smoke study for subject 3, FB only, two measured trials: two practice trials and two tests."""
+    text = (SCENARIOS / "study-smoke.yaml").read_text(encoding="utf-8")
+    text = text.replace("mappings: [fb, ff]", "mappings: [fb]").replace("trials: 3", "trials: 2")
+    text = text.replace("mapping_order: [fb, ff]", "mapping_order: [fb]").replace("mapping_order: [ff, fb]",
+                                                                                    "mapping_order: [fb]")
+    text = text.replace('scenario: "{test}', f'scenario: "{SCENARIOS}/{{test}}')
+    path = folder / "tiny.yaml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def drive(study: Path, out: Path, crash_fmu: Path, crashed: str = "-", scheduler: str = "-",
+          timeout: float = 600) -> subprocess.CompletedProcess:
+    """The study in a process of its own (a crash that is not contained ends that process, not the tests)."""
+    return subprocess.run([sys.executable, "-c", DRIVER, str(study), str(out), str(crash_fmu), crashed, scheduler],
+                          cwd=ROOT, capture_output=True, text=True, timeout=timeout)
+
+
+def rows(out: Path) -> dict[str, dict[str, str]]:
+    return {r["trial"]: r for r in csv.DictReader(io.StringIO((out / "trials.csv").read_text()))}
+
+
+def journal(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / "journal.jsonl").read_text().splitlines()]
+
+
+@pytest.fixture(scope="module")
+def clean(tmp_path_factory: pytest.TempPathFactory, built_fmus) -> tuple[Path, Path, Path]:
+    """The study file, the Crash FMU, and the study's folder run with no crash."""
+    folder = tmp_path_factory.mktemp("contained")
+    study, crash_fmu = tiny_study(folder), built_test_fmu("Crash", folder / "fmus")
+    done = drive(study, folder / "clean", crash_fmu)
+    assert done.returncode == 0, done.stderr
+    assert "ran 4 reused 0" in done.stdout, done.stdout
+    return study, crash_fmu, folder / "clean"
+
+
+def check_contained(out: Path, reference: Path, reason: str) -> list[dict]:
+    """The crashed trial is an error row, not stored, twice contained; every other row and stored record is
+    the undisturbed study's. Returns the journal's contained entries."""
+    got, want = rows(out), rows(reference)
+    assert got.keys() == want.keys()
+    assert got[CRASHED]["outcome"] == "error"
+    for key in want:
+        if key != CRASHED:
+            assert got[key] == want[key], key
+    assert (out / "practice.csv").read_bytes() == (reference / "practice.csv").read_bytes()
+    stored = sorted(p.name for p in (out / "trials").glob("*.json"))
+    assert stored == sorted(p.name for p in (reference / "trials").glob("*.json") if p.stem != CRASHED)
+    contained = [e for e in journal(out) if e["event"] == "contained"]
+    assert [e["key"] for e in contained] == [CRASHED, CRASHED], contained
+    assert {e["reason"] for e in contained} == {reason}, contained
+    return contained
+
+
+def test_a_segfaulting_trial_of_a_serial_study_is_an_error_row_and_a_resume_runs_it_again(clean, tmp_path):
+    study, crash_fmu, reference = clean
+    out = tmp_path / "hurt"
+    hurt = drive(study, out, crash_fmu, crashed=CRASHED)
+    assert hurt.returncode == 0, hurt.stderr
+    assert "Traceback" not in hurt.stderr
+    assert "ran 4 reused 0 failures" in hurt.stdout and "on serial" in hurt.stdout, hurt.stdout
+    contained = check_contained(out, reference, "signal SIGSEGV")
+    assert all("component 'crash'" in e["message"] and "fmi2DoStep" in e["message"] and "t = 0.500 s"
+               in e["message"] for e in contained), contained
+    resumed = drive(study, out, crash_fmu)                       # the crash gone: only that trial runs
+    assert resumed.returncode == 0, resumed.stderr
+    assert "ran 1 reused 3" in resumed.stdout, resumed.stdout
+    for name in OUTPUTS:
+        assert (out / name).read_bytes() == (reference / name).read_bytes(), name
