@@ -13,7 +13,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import ROOT, SCENARIOS, built_test_fmu
+from conftest import ROOT, built_test_fmu
+from test_isolate_study import small_study
 
 pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.timeout(900)]
 
@@ -46,18 +47,6 @@ print(f"ran {run.ran} reused {run.reused} failures {run.failures} on {run.execut
 """
 
 
-def tiny_study(folder: Path) -> Path:
-    """The smoke study for subject 3, FB only, two measured trials: two practice trials and two tests."""
-    text = (SCENARIOS / "study-smoke.yaml").read_text(encoding="utf-8")
-    text = text.replace("mappings: [fb, ff]", "mappings: [fb]").replace("trials: 3", "trials: 2")
-    text = text.replace("mapping_order: [fb, ff]", "mapping_order: [fb]").replace("mapping_order: [ff, fb]",
-                                                                                    "mapping_order: [fb]")
-    text = text.replace('scenario: "{test}', f'scenario: "{SCENARIOS}/{{test}}')
-    path = folder / "tiny.yaml"
-    path.write_text(text, encoding="utf-8")
-    return path
-
-
 def drive(study: Path, out: Path, crash_fmu: Path, crashed: str = "-", scheduler: str = "-",
           timeout: float = 600) -> subprocess.CompletedProcess:
     """The study in a process of its own (a crash that is not contained ends that process, not the tests)."""
@@ -77,7 +66,7 @@ def journal(out: Path) -> list[dict]:
 def clean(tmp_path_factory: pytest.TempPathFactory, built_fmus) -> tuple[Path, Path, Path]:
     """The study file, the Crash FMU, and the study's folder run with no crash."""
     folder = tmp_path_factory.mktemp("contained")
-    study, crash_fmu = tiny_study(folder), built_test_fmu("Crash", folder / "fmus")
+    study, crash_fmu = small_study(folder, measured=2), built_test_fmu("Crash", folder / "fmus")
     done = drive(study, folder / "clean", crash_fmu)
     assert done.returncode == 0, done.stderr
     assert "ran 4 reused 0" in done.stdout, done.stdout

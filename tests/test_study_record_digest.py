@@ -1,7 +1,7 @@
 """A stored trial record carries the sha256 of its content and is checked before a resumed study reuses it:
 a record edited (one number), cut short or without its digest refuses the study, naming the file and the
 mend, and nothing is deleted for the user; deleting that file as the message says runs that trial again,
-to the bytes of the undisturbed study. Real studies of three trials (one subject, one combination)."""
+to the bytes of the undisturbed study. Real studies of three trials (one subject, one combination: ``small_study`` for subject 3)."""
 from __future__ import annotations
 
 import json
@@ -10,7 +10,8 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import SCENARIOS, study_command
+from conftest import study_command
+from test_isolate_study import small_study
 
 from orchestrator.apps.study.model import StudyError, load_study
 from orchestrator.apps.study.runner import run_study
@@ -22,18 +23,6 @@ OUTPUTS = ("trials.csv", "combinations.csv", "practice.csv", "report.md")
 EDITED = "s3-lisa-off-fb-velocity-test-01"
 
 
-def tiny_study(folder: Path) -> Path:
-    """The smoke study for subject 3, FB only, one measured trial: two practice trials and one test."""
-    text = (SCENARIOS / "study-smoke.yaml").read_text(encoding="utf-8")
-    text = text.replace("mappings: [fb, ff]", "mappings: [fb]").replace("trials: 3", "trials: 1")
-    text = text.replace("mapping_order: [fb, ff]", "mapping_order: [fb]").replace("mapping_order: [ff, fb]",
-                                                                                    "mapping_order: [fb]")
-    text = text.replace('scenario: "{test}', f'scenario: "{SCENARIOS}/{{test}}')
-    path = folder / "tiny.yaml"
-    path.write_text(text, encoding="utf-8")
-    return path
-
-
 def run(study: Path, out: Path):
     return run_study(load_study(study).subset([3]), out, workers=1, progress=False)
 
@@ -41,7 +30,7 @@ def run(study: Path, out: Path):
 @pytest.fixture(scope="module")
 def clean(tmp_path_factory: pytest.TempPathFactory, built_fmus) -> tuple[Path, Path]:
     folder = tmp_path_factory.mktemp("digest")
-    study = tiny_study(folder)
+    study = small_study(folder, measured=1)
     done = run(study, folder / "clean")
     assert (done.ran, done.reused) == (3, 0)
     return study, folder / "clean"
