@@ -75,7 +75,9 @@ def clean(tmp_path_factory: pytest.TempPathFactory, built_fmus) -> tuple[Path, P
 
 def check_contained(out: Path, reference: Path, reason: str) -> list[dict]:
     """The crashed trial is an error row, not stored, twice contained; every other row and stored record is
-    the undisturbed study's. Returns the journal's contained entries."""
+    the undisturbed study's. Returns the journal's contained entries of the crashed trial (on Dask a trial
+    waiting on the worker that died is given up too when that happens twice: it then runs again, and its row is
+    still the undisturbed one)."""
     got, want = rows(out), rows(reference)
     assert got.keys() == want.keys()
     assert got[CRASHED]["outcome"] == "error"
@@ -85,9 +87,8 @@ def check_contained(out: Path, reference: Path, reason: str) -> list[dict]:
     assert (out / "practice.csv").read_bytes() == (reference / "practice.csv").read_bytes()
     stored = sorted(p.name for p in (out / "trials").glob("*.json"))
     assert stored == sorted(p.name for p in (reference / "trials").glob("*.json") if p.stem != CRASHED)
-    contained = [e for e in journal(out) if e["event"] == "contained"]
-    assert [e["key"] for e in contained] == [CRASHED, CRASHED], contained
-    assert {e["reason"] for e in contained} == {reason}, contained
+    contained = [e for e in journal(out) if e["event"] == "contained" and e["key"] == CRASHED]
+    assert len(contained) == 2 and {e["reason"] for e in contained} == {reason}, contained
     return contained
 
 
@@ -99,6 +100,7 @@ def test_a_segfaulting_trial_of_a_serial_study_is_an_error_row_and_a_resume_runs
     assert "Traceback" not in hurt.stderr
     assert "ran 4 reused 0 failures" in hurt.stdout and "on serial" in hurt.stdout, hurt.stdout
     contained = check_contained(out, reference, "signal SIGSEGV")
+    assert sum(e["event"] == "contained" for e in journal(out)) == 2, "no other trial was touched"
     assert all("component 'crash'" in e["message"] and "fmi2DoStep" in e["message"] and "t = 0.500 s"
                in e["message"] for e in contained), contained
     resumed = drive(study, out, crash_fmu)                       # the crash gone: only that trial runs
