@@ -237,8 +237,10 @@ def make_executor(workers: int | None, scheduler: str | None) -> tuple[cf.Execut
     n = workers or os.cpu_count() or 1
     if n == 1:
         # One worker process, not this one: an FMU that crashes or hangs fails its trial only, as on a pool
-        # (run here, it would end the study). The same trials in the same order, the same bytes; the cost is
-        # one worker's start (about a second) per study.
+        # (run here, it would end the study). The same trials in the same order, the same bytes. The cost: one
+        # worker's start per study, and each trial about 1.4 times its time here, since the breadcrumb that
+        # names the component (apps.isolate.track) wraps the component calls and so the native kernel's fast
+        # path is not taken, as on any pool.
         return ContainedPool(1, trial_timeout()), lambda: 1, "serial"
     # spawn: workers start clean, as Dask's do; nothing of this process's state reaches a trial.
     # The workers ignore a terminal's Ctrl-C (it reaches the whole process group) except while a trial
