@@ -20,7 +20,9 @@ class Mapping(TeleopSlave):
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
-        self.parameter("mapping", FB, None, "Teleoperation mapping: 1 = FB (tilt to velocity), 2 = FF (tilt to tilt)")
+        # Not named "mapping": as mapping.mapping (the component's usual name) OMSimulator's Python API took the
+        # parameter for the component and crashed; no tool confuses "mode" with a component of the system.
+        self.parameter("mode", FB, None, "Teleoperation mapping: 1 = FB (tilt to velocity), 2 = FF (tilt to tilt)")
         self.parameter("gain", MAPPING_GAIN, None, "Mapping gain: K_FB in (m/s)/m for FB, K_FF (dimensionless) for FF")
         self.parameter("zeta", 1.0, "1", "Damping ratio of the robot's FB controller (paper: 1)")
         self.parameter("human_height", HUMAN_HEIGHT, "m", "Human LIP height h_H (navel height)")
@@ -52,7 +54,7 @@ class Mapping(TeleopSlave):
         # x * 1.0 is x for every float (-0.0, inf and NaN included): the default scale keeps today's bytes.
         self.k_hmi = default_k_hmi(self.human_height, self.force_max, self.robot_max_tilt) * k_hmi_scale(
             self.k_hmi_scale, "mapping.k_hmi_scale")
-        self.model = TeleopMapping(dt, mapping=self.mapping, k_fb=self.gain, k_ff=self.gain, zeta=self.zeta,
+        self.model = TeleopMapping(dt, mapping=self.mode, k_fb=self.gain, k_ff=self.gain, zeta=self.zeta,
                                    human_height=self.human_height, robot_height=self.robot_height,
                                    lisa=self.lisa, k_hmi=self.k_hmi,
                                    force_max=self.force_max)

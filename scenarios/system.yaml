@@ -57,7 +57,7 @@ connections:
 
 # One value feeding several component parameters, so they cannot disagree.
 shared_parameters:
-  mapping:        {value: 1, to: [mapping.mapping, pilot.mapping], description: "1 = FB, 2 = FF"}
+  mapping:        {value: 1, to: [mapping.mode, pilot.mapping], description: "1 = FB, 2 = FF"}
   gain:           {value: 24.0, to: [mapping.gain, pilot.gain], description: "K_FB or K_FF"}
   human_height:   {value: 1.0, unit: m, to: [human.height, mapping.human_height, pilot.body_height]}
   human_mass:     {value: 70.0, unit: kg, to: [human.mass, pilot.body_mass]}

@@ -97,7 +97,7 @@ def test_robot_tilt_limit_holds_over_the_whole_step():
 def test_fb_mapping_gives_critically_damped_error_dynamics():
     """Constant human tilt d: xd_cmd = K d, and e = x_cmd - x_R obeys e'' + 2 w e' + w^2 e = 0."""
     k_fb, d = 10.0, 0.01
-    mapping = started(Mapping, mapping=1, gain=k_fb)
+    mapping = started(Mapping, mode=1, gain=k_fb)
     robot = started(RobotLIP)
     w = natural_frequency(0.5)
     mapping.back_x_measured, mapping.cop_x_measured = d, 0.0
@@ -124,7 +124,7 @@ def test_ff_mapping_synchronises_tilts():
     rng = random.Random(3)
     for _ in range(50):
         k_ff, h_h, h_r = rng.uniform(0.5, 5), rng.uniform(0.8, 1.2), rng.uniform(0.3, 0.7)
-        m = started(Mapping, mapping=FF, gain=k_ff, human_height=h_h, robot_height=h_r)
+        m = started(Mapping, mode=FF, gain=k_ff, human_height=h_h, robot_height=h_r)
         m.back_x_measured, m.cop_x_measured, m.robot_x, m.robot_v = (rng.uniform(-1, 1) for _ in range(4))
         m.do_step(0.0, DT)
         assert (m.robot_x - m.cop_cmd) / h_r == pytest.approx(k_ff * (m.back_x_measured - m.cop_x_measured) / h_h, rel=1e-12)

@@ -58,7 +58,7 @@ RANGES: dict[str, dict[str, Range]] = {
              "counts_per_rev": (1, 1 << 24), "transmission": (1e-3, 1e5), "loadcell_noise": NOISE,
              "force_offset": (-LISA_FORCE_LIMIT, LISA_FORCE_LIMIT), "seed": SEED},
     "Forceplate": {"cell_noise": NOISE, "fz_min": (0.0, 1e4), "seed": SEED},
-    "Mapping": {"mapping": (1, 2), "gain": (0.0, 1e4), "zeta": (0.0, 10.0), "human_height": HEIGHT,
+    "Mapping": {"mode": (1, 2), "gain": (0.0, 1e4), "zeta": (0.0, 10.0), "human_height": HEIGHT,
                 "robot_height": HEIGHT, "robot_max_tilt": (0.1, 89.0), "force_max": LISA_FORCE,
                 "k_hmi_scale": SPRING_SCALE},
     "RobotLIP": {"mass": MASS, "height": HEIGHT, "max_tilt": (0.1, 89.0), "x0": POSITION, "v0": (-50.0, 50.0)},

@@ -3,7 +3,7 @@
 A scenario ``extends: system.yaml`` (the standard wiring) and says:
 
     test: position | velocity        -> task.test
-    mapping: fb | ff                 -> shared parameter 'mapping' (mapping, pilot)
+    mapping: fb | ff                 -> shared parameter 'mapping' (mapping.mode, pilot.mapping)
     gain: 24                         -> shared parameter 'gain' (mapping, pilot);
                                         default: the pilot style's preferred gain
     lisa: on | off                   -> mapping.lisa (LISA's spring force on or off)

@@ -33,7 +33,7 @@ SWEEP_RULE = (
 )
 """How a sweep runs, in words; ``SweepStudy`` is this rule, and the sweep's report quotes it."""
 
-STUDY_SETS = ("task.test", "task.distance", "task.speed", "mapping.lisa", "mapping.mapping", "pilot.mapping",
+STUDY_SETS = ("task.test", "task.distance", "task.speed", "mapping.lisa", "mapping.mode", "pilot.mapping",
               "mapping.gain", "pilot.gain", *(f"pilot.{f}" for f in STYLE_FIELDS))
 """Component parameters the study itself sets per trial or combination (test, target, section, mapping, the
 practised gain, the pilot's style); a sweep cannot set them (nor a seed, nor a subject's parameters)."""
