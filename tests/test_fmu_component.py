@@ -916,17 +916,28 @@ def test_an_fmi2_port_without_a_description_has_an_empty_one(faulty_fmu, tmp_pat
     assert FmuComponent("f", plain).ports["k"].description == "Integer input"
 
 
-def test_a_variable_of_a_type_teleop_does_not_exchange_is_refused_naming_the_types_it_does():
+def test_a_binary_is_got_and_set_as_bytes_and_a_clock_is_refused_naming_the_types_teleop_exchanges(tmp_path):
+    """get_values and a reader give a Binary as bytes (its declared start, then what set_values gave: the outputs
+    follow the inputs in Initialization Mode); a Clock is not exchanged, said with the types that are."""
     from orchestrator.engine.fmu3_component import open_fmu
 
-    f = open_fmu("f3", built_fmu("Feedthrough3"))
+    clocked = _described(built_fmu("Feedthrough3"), tmp_path / "Clocked.fmu", lambda xml: xml.replace(
+        b"  </ModelVariables>", b'    <Clock name="tick" valueReference="40" causality="input" variability="discrete" '
+                                b'intervalVariability="triggered"/>\n  </ModelVariables>'))
+    f = open_fmu("f3", clocked)
     try:
         f.setup(0.0, STEP)
-        for read in (lambda: f.get_values(["Float64_out", "Binary_out"]), lambda: f.reader(["Binary_out"])):
+        f.enter_initialization()
+        assert f.get_values(["Float64_out", "Binary_out", "Binary_stamp"]) == [0.0, b"\x01\x02", b"\x01\x02\x00"]
+        f.set_values(["Binary_in"], [b"\xff\x00\x7f"])
+        assert f.reader(["Binary_out", "Binary_sum"])() == [b"\xff\x00\x7f", 0xff + 0x7f]
+        f.set_values(["Binary_in"], ["0A0b"])                  # hex text, as a scenario gives it
+        assert f.get_values(["Binary_out"]) == [b"\x0a\x0b"]
+        for read in (lambda: f.get_values(["Float64_out", "tick"]), lambda: f.reader(["tick"])):
             with pytest.raises(ComponentError) as e:
                 read()
-            assert str(e.value) == ("component 'f3': lookup failed: 'Binary_out' in Feedthrough3.fmu is of type Binary, "
+            assert str(e.value) == ("component 'f3': lookup failed: 'tick' in Clocked.fmu is of type Clock, "
                                     "which teleop does not exchange (Float64, Float32, Int8, UInt8, Int16, UInt16, "
-                                    "Int32, UInt32, Int64, UInt64, Boolean, String, Enumeration it does)")
+                                    "Int32, UInt32, Int64, UInt64, Boolean, String, Enumeration, Binary it does)")
     finally:
         f.close()

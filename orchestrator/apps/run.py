@@ -12,8 +12,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
-from ..core.component import Component
+from ..core.component import Component, PortSpec
 from ..core.scenario import Scenario
+from ..core.values import BINARY_ENCODING
 from ..engine.assemble import prepare_components
 from ..engine.algorithm import FixedStepAlgorithm
 from ..engine.execution import Execution, Observer, ObserverError, Pacer, RunResult
@@ -128,6 +129,7 @@ def trial_summary(scenario: Scenario, components: dict[str, Component], result: 
         "units": {"time": "s", **units},
         "types": {"time": "Real", **{name: p.type for name, p in ports.items()}},
         "enumerations": enumerations,
+        **_encodings(ports),
         "fmu_messages": {n: dict(sorted(counts.items())) for n, c in components.items()
                          for counts in [c.message_counts()] if counts},
         "fmu_statuses": {n: {f"{call} {status}": k for (call, status), k in sorted(counts.items())}
@@ -140,6 +142,13 @@ def trial_summary(scenario: Scenario, components: dict[str, Component], result: 
         summary["later_errors"] = list(result.later_errors)
     summary.update(result.extra)
     return summary
+
+
+def _encodings(ports: dict[str, PortSpec]) -> dict[str, Any]:
+    """summary.json's ``encodings``: how each Binary column is written in trace.csv; nothing where there is none
+    (a summary without Binary keeps its bytes)."""
+    binary = {name: BINARY_ENCODING for name, p in ports.items() if p.type == "Binary"}
+    return {"encodings": binary} if binary else {}
 
 
 def _error_record(result: RunResult) -> dict[str, Any] | None:

@@ -83,6 +83,8 @@ class PortSpec:
     """An Enumeration's type name (two Enumerations connect only when it is the same)."""
     items: tuple[tuple[str, int], ...] = ()
     """An Enumeration's items: (name, value), in declared order."""
+    max_size: int | None = None
+    """An FMI 3 Binary's declared maxSize in bytes (None: none declared)."""
 
 
 @dataclass(frozen=True)

@@ -331,7 +331,7 @@ class _Checker:
 
 
 def _value_problem(c: ComponentSpec, name: str, p: PortSpec, value: Any) -> list[Problem]:
-    wrong = value_problem(p.type, value, p.unit, p.items)
+    wrong = value_problem(p.type, value, p.unit, p.items, p.max_size)
     if wrong is None:
         wrong = range_problem(value, p.min, p.max, p.unit)
     return [] if wrong is None else [Problem(c.where_of(name), f"'{c.name}.{name}' {wrong}")]

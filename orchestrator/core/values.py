@@ -3,6 +3,9 @@
 Scenario files, ``--set``, SSP parameter files and FMU start values all arrive as Python
 scalars or text; ``typed`` turns them into the port's type, ``value_problem`` says what a
 value should have been, ``to_text`` writes one the way SSP and modelDescription files do.
+
+An FMI 3 Binary is given and written as hex text (``"0a1b"``: two digits a byte, the encoding FMI's
+own start values and SSP's hexBinary use); inside teleop it is ``bytes``.
 """
 from __future__ import annotations
 
@@ -23,27 +26,35 @@ INT_RANGES = {"Int8": (-2 ** 7, 2 ** 7 - 1), "UInt8": (0, 2 ** 8 - 1), "Int16": 
               "UInt64": (0, 2 ** 64 - 1)}
 """FMI 3's integer types beside Int32 (which is FMI 2's Integer here): the values each holds."""
 FLOAT32_MAX = 3.4028234663852886e38
-EXPECTED.update({"Float32": "a number", **{k: f"a whole number from {lo} to {hi}" for k, (lo, hi) in INT_RANGES.items()}})
+EXPECTED.update({"Float32": "a number", **{k: f"a whole number from {lo} to {hi}" for k, (lo, hi) in INT_RANGES.items()},
+                 "Binary": "bytes as hex text in quotes, two digits a byte ('0a1b')"})
 
 TYPES = tuple(EXPECTED)
 """The variable types teleop connects, sets and records: FMI 2's, and FMI 3's scalar types by their own names
-(Float64 and Int32 are FMI 2's Real and Integer). FMI 3 Binary, Clock and arrays are not among them."""
+(Float64 and Int32 are FMI 2's Real and Integer), Binary among them. FMI 3 Clock and arrays are not."""
+
+BINARY_ENCODING = "hex"
+"""How a Binary value is written in trace.csv and named in summary.json's ``encodings``: lowercase hex."""
 
 BUFFER_KIND = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean",
-               "String": "String", "Float32": "Float32", **{k: k for k in INT_RANGES}}
+               "String": "String", "Float32": "Float32", **{k: k for k in INT_RANGES}, "Binary": "Binary"}
 """Which exchange buffer a port of each type lives in: an Enumeration is an Integer on the C API (FMI 3: an Int64,
-copied there by ``fmu3_component``); each FMI 3 type of its own has a buffer of its own."""
+copied there by ``fmu3_component``); each FMI 3 type of its own has a buffer of its own (Binary: of ``bytes``)."""
 
 Items = tuple[tuple[str, int], ...]
 """An Enumeration's items, (name, value) in declared order."""
 
 
-def value_problem(kind: str, value: Any, unit: str | None = None, items: Items = ()) -> str | None:
+def value_problem(kind: str, value: Any, unit: str | None = None, items: Items = (),
+                  max_size: int | None = None) -> str | None:
     """Why ``value`` cannot be given to a variable of FMI type ``kind`` (in ``unit``), or None when it can.
 
     Booleans are not numbers here (YAML's ``yes`` is not 1.0), and a Real takes whole numbers. An
-    Enumeration takes an item's name or value (any whole number when no items are known).
+    Enumeration takes an item's name or value (any whole number when no items are known). A Binary takes
+    hex text of at most ``max_size`` bytes (its declared maxSize; None: any length).
     """
+    if kind == "Binary":
+        return _binary_problem(value, max_size)
     if kind == "Enumeration":
         try:
             typed(kind, value, items)
@@ -83,6 +94,35 @@ def _fmi3_problem(kind: str, value: Any) -> str | None:
     if not low <= value <= high:
         return f"is {value!r}, outside the range of {kind}: give a whole number from {low} to {high}"
     return None
+
+
+def _binary_problem(value: Any, max_size: int | None) -> str | None:
+    """Why ``value`` is no Binary value (hex text, an even number of hex digits, at most ``max_size`` bytes)."""
+    if isinstance(value, (bytes, bytearray)):
+        size = len(value)
+    elif not isinstance(value, str):
+        # YAML reads unquoted digits as a number (and 0102 as an octal one): the text is gone, only quotes keep it
+        digits = isinstance(value, int) and not isinstance(value, bool)
+        quote = " (YAML reads unquoted digits as a number: put the hex in quotes)" if digits else ""
+        return f"expects {EXPECTED['Binary']}, got {value!r}{quote}"
+    else:
+        try:
+            size = len(_hex_bytes(value))
+        except ValueError as e:
+            return f"expects {EXPECTED['Binary']}: {e}"
+    if max_size is not None and size > max_size:
+        return f"is {size} bytes, more than its maxSize of {max_size} bytes: give at most {2 * max_size} hex digits"
+    return None
+
+
+def _hex_bytes(text: str) -> bytes:
+    """The bytes of hex text (either case, nothing else); ValueError saying what is wrong with it."""
+    if len(text) % 2:
+        raise ValueError(f"{text!r} has {len(text)} hex digits, an odd number (two make a byte)")
+    bad = next((c for c in text if c not in "0123456789abcdefABCDEF"), None)
+    if bad is not None:
+        raise ValueError(f"{text!r} holds {bad!r}, which is not a hex digit (0-9, a-f)")
+    return bytes.fromhex(text)
 
 
 def range_problem(value: Any, low: float | None, high: float | None, unit: str | None = None) -> str | None:
@@ -130,6 +170,12 @@ def typed(kind: str, value: Any, items: Items = ()) -> Any:
         return number
     if kind == "Enumeration":
         return _enumeration_value(value, items)
+    if kind == "Binary":
+        if isinstance(value, (bytes, bytearray)):
+            return bytes(value)
+        if not isinstance(value, str):
+            raise ValueError(f"{value!r} is not hex text")
+        return _hex_bytes(value)
     if kind == "Boolean":
         if isinstance(value, bool):
             return value
@@ -172,6 +218,8 @@ def to_text(kind: str, value: Any) -> str:
     value = typed(kind, value)
     if kind in ("Real", "Float32"):
         return repr(value)
+    if kind == "Binary":
+        return value.hex()
     if kind == "Boolean":
         return "true" if value else "false"
     return str(value)

@@ -9,9 +9,12 @@ vocabulary, so an FMI 3 FMU connects to FMI 2 ones:
     Enumeration -> Enumeration (its items by name; an Int64 on the C API, kept in the Integer buffer)
 
 Float32, Int8, UInt8, Int16, UInt16, UInt32, Int64 and UInt64 keep their names: each is connected to
-its own type only, set with its range checked (``core.values``) and recorded. Binary, Clock and arrays
-(the shape in the type name, ``Float64[3]``) are refused by ``check_structure`` where a scenario
-connects, sets or records them; left alone they keep their start values.
+its own type only, set with its range checked (``core.values``) and recorded. A Binary is ``bytes``:
+its exchange buffer is a list of them, handed to fmi3SetBinary as pointers and sizes (the bytes held
+until the next set) and copied out of fmi3GetBinary's pointers at once (valid only until the next call
+into the FMU). Clock and arrays (the shape in the type name, ``Float64[3]``) are refused by
+``check_structure`` where a scenario connects, sets or records them; left alone they keep their start
+values.
 
 ``terminateSimulation`` from fmi3DoStep is the FMU ending the simulation after a completed step
 (``ComponentTerminated(completed=True)`` at t + h, raised after that step's outputs are read);
@@ -21,12 +24,15 @@ from __future__ import annotations
 
 import ctypes
 from ctypes import (byref, c_bool, c_char_p, c_double, c_float, c_int, c_int8, c_int16, c_int32, c_int64, c_size_t,
-                    c_uint8, c_uint16, c_uint32, c_uint64, c_void_p)
+                    c_uint, c_uint8, c_uint16, c_uint32, c_uint64, c_void_p, cast, string_at)
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
 from ..core.component import ComponentTerminated
-from .fmu_component import FMI3_TYPES, FmuComponent, _unpacked, typed_exchange
+from fmpy.fmi3 import fmi3Binary
+
+from ..core.values import typed
+from .fmu_component import FMI3_TYPES, FMI_WARNING, FmuComponent, _unpacked, typed_exchange
 
 _CTYPE3: dict[str, tuple[Any, str]] = {
     "Float64": (c_double, "d"), "Float32": (c_float, "f"), "Int8": (c_int8, "b"), "UInt8": (c_uint8, "B"),
@@ -34,9 +40,10 @@ _CTYPE3: dict[str, tuple[Any, str]] = {
     "Int64": (c_int64, "q"), "UInt64": (c_uint64, "Q"), "Boolean": (c_bool, "?"), "String": (c_char_p, ""),
     "Enumeration": (c_int64, "q")}
 """Each FMI 3 type teleop exchanges: its C type and the memoryview format of a buffer of it."""
-_KIND3 = {**FMI3_TYPES, "Enumeration": "Integer", **{t: t for t in _CTYPE3 if t not in FMI3_TYPES and t != "Enumeration"}}
+_KIND3 = {**FMI3_TYPES, "Enumeration": "Integer", **{t: t for t in _CTYPE3 if t not in FMI3_TYPES and t != "Enumeration"},
+          "Binary": "Binary"}
 """FMI 3 type -> the exchange buffer kind its ports live in (``core.values.BUFFER_KIND`` of the port's type)."""
-_CALL3 = {**{t: t for t in _CTYPE3}, "Enumeration": "Int64"}
+_CALL3 = {**{t: t for t in _CTYPE3}, "Enumeration": "Int64", "Binary": "Binary"}
 """FMI 3 type -> the type in the name of the call that gets and sets it (fmi3GetInt64 for an Enumeration)."""
 
 
@@ -101,18 +108,22 @@ class Fmu3Component(FmuComponent):
         c, check, name = self._c, self._check, self.name
         sets, gets, staged_in, staged_out, copies = [], [], [], [], []
         self._typed_in, self._typed_out = {}, {}
+        binary: dict[bool, list[tuple[Any, tuple[Any, ...], str]]] = {False: [], True: []}
         for kinds, calls, staged, target, output in ((self._kinds_of(inputs), sets, staged_in, self._typed_in, False),
                                                      (self._kinds_of(outputs), gets, staged_out, self._typed_out, True)):
             for kind, names in kinds.items():
-                target[kind] = self._buffer_of(kind, names, output, calls, staged, copies)
+                if kind == "Binary":
+                    target[kind] = self._binary_of(names, output, binary[output])
+                else:
+                    target[kind] = self._buffer_of(kind, names, output, calls, staged, copies)
         self.inputs, self.outputs = self._typed_in.pop("Real", ()), self._typed_out.pop("Real", ())
         self.fmi3_in_args, self.fmi3_out_args = sets, gets
         do_step, t_arg, h_arg = self._lib.fmi3DoStep, self._time, self._step
         no_set_state = c_bool(True)
         event, terminate, early, last = c_bool(), c_bool(), c_bool(), c_double()
         flags = (byref(event), byref(terminate), byref(early), byref(last))
-        set_calls = [(fn, (vrs, size, values, size), call) for _, fn, vrs, values, size, call in sets]
-        get_calls = [(fn, (vrs, size, values, size), call) for _, fn, vrs, values, size, call in gets]
+        set_calls = [*((fn, (vrs, size, values, size), call) for _, fn, vrs, values, size, call in sets), *binary[False]]
+        get_calls = [*((fn, (vrs, size, values, size), call) for _, fn, vrs, values, size, call in gets), *binary[True]]
 
         push, pull = typed_exchange(c, set_calls, (), check), typed_exchange(c, get_calls, copies, check)
         if staged_in or staged_out:      # one buffer over two calls (Int32 and Enumeration ports): copied
@@ -171,11 +182,54 @@ class Fmu3Component(FmuComponent):
             staged.append((call[3], buffer, positions))
         return buffer
 
+    def _binary_of(self, names: list[str], output: bool, calls: list[tuple[Any, tuple[Any, ...], str]]) -> list[bytes]:
+        """The exchange buffer of Binary ports ``names`` (a list of bytes; inputs at their start values) and their
+        fmi3Set/GetBinary call appended to ``calls``, wrapped so that it stages or copies the values itself."""
+        call = f"fmi3{'Get' if output else 'Set'}Binary"
+        raw = getattr(self._lib, call)
+        raw.restype = c_int
+        n = len(names)
+        vrs, size, sizes = (c_uint * n)(*(self.variables[v].valueReference for v in names)), c_size_t(n), (c_size_t * n)()
+        pointers = (fmi3Binary * n)()       # fmpy's argtypes for these calls want its own pointer type
+        if output:
+            values = [b""] * n
+
+            def get_binary(c: Any, *args: Any) -> int:
+                status = raw(c, *args)
+                if status <= FMI_WARNING:    # the pointers hold until the next call into the FMU: copied now
+                    for i in range(n):
+                        values[i] = string_at(pointers[i], sizes[i]) if pointers[i] else b""
+                return status
+
+            calls.append((get_binary, (vrs, size, sizes, pointers, size), call))
+            return values
+        values = [_start_bytes(self.ports[v].start) for v in names]
+        held = list(values)
+
+        def set_binary(c: Any, *args: Any) -> int:
+            # The bytes passed are held until the next set replaces them (the buffer's items may change before).
+            for i, value in enumerate(values):
+                held[i] = value
+                pointers[i], sizes[i] = cast(value, fmi3Binary), len(value)
+            return raw(c, *args)
+
+        calls.append((set_binary, (vrs, size, sizes, pointers, size), call))
+        return values
+
     def _args(self, fmi3: str, names: list[str], output: bool) -> tuple[Any, ...]:
         """(FMI 3 type, fmi3Set/Get<Type>, value references, values, count, call name)."""
         call = f"fmi3{'Get' if output else 'Set'}{_CALL3[fmi3]}"
         fn, vrs, values = self._call_arrays(call, _CTYPE3[fmi3][0], names, output)
         return fmi3, fn, vrs, values, c_size_t(len(names)), call
+
+
+def _start_bytes(start: Any) -> bytes:
+    """A Binary input's start value (hex text in the model description) as bytes; none, or text that is not
+    hex, as no bytes (the FMU keeps its own start value until the first set)."""
+    try:
+        return typed("Binary", start) if start is not None else b""
+    except ValueError:
+        return b""
 
 
 def _staged(push: Callable[[], None], pull: Callable[[], None], staged_in: list[tuple[Any, Any, list[int]]],

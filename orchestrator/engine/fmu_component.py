@@ -28,7 +28,7 @@ from fmpy import read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
 from teleop_common.cache import cache_root
-from teleop_common.untrusted import UntrustedFileError, check_fmu, extract_once
+from teleop_common.untrusted import UntrustedFileError, check_fmu, check_zip, extract_once, parse_xml
 
 from ..core.component import Component, ComponentError, ComponentTerminated, DefaultExperiment, PortSpec
 from ..core.values import BUFFER_KIND, parse_bound, typed
@@ -78,10 +78,12 @@ FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean", "Stri
 # radon grade D: one PortSpec per variable, FMI 2 and FMI 3 side by side; the count comes from the conditional
 # expressions of its attributes (a declared type's unit, an Enumeration's items, an array's shape), not from
 # nested decisions.
-def ports_of(model_description: Any) -> dict[str, PortSpec]:
+def ports_of(model_description: Any, max_sizes: dict[str, int] | None = None) -> dict[str, PortSpec]:
     """The ports an FMU declares (fmpy's model description), with the unit of a declared type where the
-    variable names none, and an Enumeration's type name and items."""
+    variable names none, an Enumeration's type name and items, and a Binary's maxSize from ``max_sizes``
+    (``binary_max_sizes``: fmpy does not read it)."""
     md = model_description
+    max_sizes = max_sizes or {}
     fmi3 = str(md.fmiVersion).startswith("3")
     out = {}
     for v in md.modelVariables:
@@ -96,7 +98,8 @@ def ports_of(model_description: Any) -> dict[str, PortSpec]:
                                    v.description or "", v.start, min=parse_bound(v.min), max=parse_bound(v.max),
                                    declared_type=declared.name if v.type == "Enumeration" and declared else None,
                                    items=tuple((i.name, int(i.value)) for i in declared.items)
-                                   if v.type == "Enumeration" and declared is not None else ())
+                                   if v.type == "Enumeration" and declared is not None else (),
+                                   max_size=max_sizes.get(v.name))
             continue
         items: tuple[tuple[str, int], ...] = ()
         if v.type == "Enumeration" and declared is not None:
@@ -105,6 +108,22 @@ def ports_of(model_description: Any) -> dict[str, PortSpec]:
                                v.description or "", v.start, min=parse_bound(v.min), max=parse_bound(v.max),
                                declared_type=declared.name if v.type == "Enumeration" and declared else None,
                                items=items)
+    return out
+
+
+def binary_max_sizes(path: Path) -> dict[str, int]:
+    """name -> maxSize of each FMI 3 Binary variable of an FMU that declares one (a whole number of bytes).
+
+    fmpy's model description has no maxSize, so this reads modelDescription.xml itself (after
+    ``check_fmu`` has checked the archive and the XML)."""
+    with check_zip(path, "FMU") as archive:
+        root = parse_xml(archive.read("modelDescription.xml"), f"{path}:modelDescription.xml")
+    variables = root.find("ModelVariables")
+    out = {}
+    for v in variables if variables is not None else ():
+        size = v.get("maxSize") if v.tag == "Binary" else None
+        if size is not None and size.strip().isdigit():
+            out[v.get("name")] = int(size)
     return out
 
 
@@ -153,7 +172,8 @@ class FmuComponent(Component, FastPath):
         if self.md.coSimulation is None:
             raise ComponentError(name, "load", None, f"{self.path} is not a co-simulation FMU")
         self.variables = {v.name: v for v in self.md.modelVariables}
-        self.ports = ports_of(self.md)
+        binary = any(v.type == "Binary" for v in self.md.modelVariables)
+        self.ports = ports_of(self.md, binary_max_sizes(self.path) if binary else None)
         self._fmu: FMU2Slave | None = None
         self._fatal = False
         self._api = "fmi2"
@@ -282,7 +302,9 @@ class FmuComponent(Component, FastPath):
             getter = getattr(self._fmu, f"get{kind}")
             values = self._guarded(f"{self._api}Get{kind}", lambda: getter([vr for _, vr in items]))
             for (i, _), value in zip(items, values):
-                out[i] = value.decode("utf-8", "replace") if isinstance(value, bytes) else value
+                # a String comes as bytes to decode; a Binary is bytes (fmpy: None for a null pointer)
+                out[i] = (value.decode("utf-8", "replace") if kind == "String" and isinstance(value, bytes)
+                          else (value or b"") if kind == "Binary" else value)
         return out
 
     def set_values(self, names: Sequence[str], values: Sequence[Any]) -> None:

@@ -52,7 +52,7 @@ class Recorder:
     C-level ``itemgetter`` per output buffer); ``names`` and ``rows`` give them
     back in the order the scenario listed them. Real columns are kept as doubles
     (``values``), the others as Python values of their type (``others``):
-    Integer and Enumeration as int, Boolean as 0 or 1, String as str.
+    Integer and Enumeration as int, Boolean as 0 or 1, String as str, Binary as bytes.
     """
 
     def __init__(self, columns: list[tuple[str, str]]) -> None:
@@ -119,7 +119,7 @@ class Recorder:
         kinds = [self.types[p] for p in positions]
         real = all(k == "Real" for k in kinds)
         self._groups[real].append(group)
-        self._strings = self._strings or "String" in kinds
+        self._strings = self._strings or any(k in _TEXT for k in kinds)
         if real:
             sources[True].append(read)
             stored[True] += positions
@@ -132,8 +132,8 @@ class Recorder:
     def native_plan(self, execution: "Execution") -> list[RecordPlan]:
         """The same row made by a compiled kernel (after ``start``): every column as a double, the Real sources
         first, then the others (as ``observe`` appends them); ``take_rows`` splits and converts them back."""
-        if self._strings:
-            raise Unsupported("the recorder has String columns")
+        if self._strings:      # a compiled kernel keeps every column as a double: text and bytes have no place
+            raise Unsupported(f"the recorder has {' and '.join(sorted(set(self.types) & set(_TEXT)))} columns")
         wide = sorted({t for t in self.types if t in _WIDE})
         if wide:        # a compiled kernel keeps every column as a double: these would lose digits
             raise Unsupported(f"the recorder has {' and '.join(wide)} columns")
@@ -187,8 +187,11 @@ def _text(value: Any) -> str:
 
 _NATIVE: dict[str, Callable[[Any], Any]] = {"Real": float, "Integer": int, "Enumeration": int,
                                             "Boolean": lambda v: int(bool(v)), "String": _text, "Float32": float,
-                                            **{k: int for k in INT_RANGES}}
-"""How a recorded value of each type is kept (a Boolean as 0 or 1, a String as text, FMI 3's integers as int)."""
+                                            **{k: int for k in INT_RANGES}, "Binary": lambda v: bytes(v or b"")}
+"""How a recorded value of each type is kept (a Boolean as 0 or 1, a String as text, FMI 3's integers as int, a
+Binary as bytes)."""
+_TEXT = ("String", "Binary")
+"""Types whose values are no numbers (a compiled kernel's recorder has doubles only)."""
 _WIDE = ("Int64", "UInt64")
 """Types with values a double does not hold exactly."""
 

@@ -6,9 +6,11 @@ default). Reals are written with ``repr``: the shortest text that reads back
 to the same double, so the same run gives the same bytes. Integers and
 Enumerations as whole numbers (``3``), Booleans as ``0`` / ``1``, Strings always
 in double quotes with a ``"`` inside doubled (RFC 4180; a header name is quoted
-only when it holds a comma, a quote or a line break). UTF-8, lines end in
-``\n``. Units, types and enumeration items are in summary.json under
-``units``, ``types``, ``enumerations``.
+only when it holds a comma, a quote or a line break), FMI 3 Binaries as lowercase
+hex in double quotes (``"0a1b"``, two digits a byte: text, so that no reader takes
+``"1234"`` for a number). UTF-8, lines end in ``\n``. Units, types and enumeration
+items are in summary.json under ``units``, ``types``, ``enumerations``; where a
+trace has Binary columns, ``encodings`` names each one's encoding (``hex``).
 """
 from __future__ import annotations
 
@@ -36,7 +38,8 @@ def quoted(text: str) -> str:
     return '"' + text.replace('"', '""') + '"'
 
 
-_CELL: dict[str, Any] = {"Real": repr, "Integer": str, "Enumeration": str, "Boolean": str, "String": quoted}
+_CELL: dict[str, Any] = {"Real": repr, "Integer": str, "Enumeration": str, "Boolean": str, "String": quoted,
+                         "Binary": lambda value: quoted(value.hex())}
 """How a recorded value of each type is written (the Recorder keeps a Boolean as 0 or 1)."""
 
 

@@ -235,7 +235,8 @@ def check_types3(fmu: Path) -> dict[str, Any]:
 
 def check_feedthrough3(fmu: Path) -> dict[str, Any]:
     """FMI 3.0 in C through fmpy: each scalar output is its input, at the type's range edge; time, the UInt64 step
-    count and the array vec (nValues 3) read with fmpy's FMI 3 API."""
+    count, the array vec (nValues 3) and the Binary outputs (Binary_stamp: the input's bytes, then the step
+    count) read with fmpy's FMI 3 API."""
     from fmpy import read_model_description, simulate_fmu
 
     md = read_model_description(str(fmu))
@@ -245,7 +246,7 @@ def check_feedthrough3(fmu: Path) -> dict[str, Any]:
 
     def step_finished(time: float, recorder: Any) -> bool:
         reads.append((recorder.fmu.getFloat64([vr["time"]])[0], recorder.fmu.getFloat64([vr["vec"]], nValues=3),
-                      recorder.fmu.getBinary([vr["Binary_out"]])[0]))
+                      *recorder.fmu.getBinary([vr["Binary_out"], vr["Binary_stamp"]])))
         return True
 
     result = simulate_fmu(unzipped(fmu), stop_time=0.3, step_size=0.1, output_interval=0.1, start_values=start,
@@ -256,7 +257,7 @@ def check_feedthrough3(fmu: Path) -> dict[str, Any]:
     ok = (got["Int8_out"] == -128 and got["UInt64_out"] == 2 ** 64 - 1 and got["Enumeration_out"] == 2
           and abs(got["Float32_out"] - 0.1) < 1e-8 and got["Boolean_out"] and got["steps"] == 3
           and reads[-1][0] == got["time"] and list(reads[-1][1]) == [got["time"] * k for k in (1, 2, 3)]
-          and bytes(reads[-1][2]) == b"\x01\x02")
+          and bytes(reads[-1][2]) == b"\x01\x02" and bytes(reads[-1][3]) == b"\x01\x02\x03")
     return {**got, "ok": ok}
 
 

@@ -58,7 +58,8 @@ FAULTY_SOURCE = HERE / "c" / "faulty.c"
 FAULTY = "Faulty"
 """An FMI 2 test FMU in C (``c/faulty.c``) whose every FMI call answers the status its instance name asks for."""
 C3_FMUS = ("Feedthrough3",)
-"""FMI 3 test FMUs in C (``c/types3.c``): every FMI 3 scalar type, Binary, an Enumeration, an array."""
+"""FMI 3 test FMUs in C (``c/types3.c``): every FMI 3 scalar type, Binary (``Binary_in`` of at most 8 bytes,
+``Binary_stamp``: its bytes and the step count, ``Binary_sum``: their sum), an Enumeration, an array."""
 FMI3_SCALARS = ("Float64", "Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64",
                 "Boolean", "Enumeration", "Binary")
 """The types of Feedthrough3's <T>_in (value reference 2k+1) and <T>_out (2k+2) ports, in that order."""
@@ -342,14 +343,17 @@ def c3_model_description(name: str) -> str:
             variability = "continuous" if kind.startswith("Float") else "discrete"
             extra = ' declaredType="Option"' if kind == "Enumeration" else ""
             start = {"Enumeration": ' start="1"', "Boolean": ' start="false"', "Binary": ""}.get(kind, ' start="0"')
-            body = '><Start value="0102"/></Binary>' if kind == "Binary" and causality == "input" else "/>"
+            # Binary_in: at most 8 bytes (the C FMU takes 64: the host must check the declared maxSize)
+            body = ' maxSize="8"><Start value="0102"/></Binary>' if kind == "Binary" and causality == "input" else "/>"
             rows.append(f'    <{kind} name="{kind}_{causality[:-3] if causality == "input" else "out"}" '
                         f'valueReference="{vr}" causality="{causality}" variability="{variability}"{extra}'
                         f'{start if causality == "input" else ""}{body}')
     rows.append('    <UInt64 name="steps" valueReference="30" causality="output" variability="discrete"/>')
     rows.append('    <Float64 name="vec" valueReference="31" causality="output" variability="continuous">'
                 '<Dimension start="3"/></Float64>')
-    outputs = [2 * k + 2 for k in range(len(FMI3_SCALARS))] + [30, 31]
+    rows.append('    <Binary name="Binary_stamp" valueReference="32" causality="output" variability="discrete"/>')
+    rows.append('    <Int32 name="Binary_sum" valueReference="34" causality="output" variability="discrete"/>')
+    outputs = [2 * k + 2 for k in range(len(FMI3_SCALARS))] + [30, 31, 32, 34]
     template = f"""<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="3.0" modelName="{name}" instantiationToken="{{TOKEN}}"
   description="Every FMI 3 scalar type, a Binary, an Enumeration and an array: each output is its input"

@@ -103,7 +103,8 @@ def _unbound_inputs(found: "_Found", connected: set[tuple[str, str]]) -> None:
             del spec.inputs[iname]
         for port in found.ports[cname].values():
             if port.causality == "input" and (cname, port.name) not in connected and port.name not in spec.inputs \
-                    and port.start is not None and port.type in TYPES:     # an FMI 3 Binary or array: left alone
+                    and port.start is not None and port.type in TYPES and port.type != "Binary":
+                # an FMI 3 array, and a Binary (SSP has no Binary value teleop reads), left at its start value
                 spec.inputs[port.name] = typed(port.type, port.start, port.items)
 
 

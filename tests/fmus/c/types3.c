@@ -10,6 +10,9 @@
  *                                  (k = 0 .. 12): the output is the input at the end of each step
  *   30           steps         UInt64 output   steps completed
  *   31           vec           Float64[3] output   (time, 2 time, 3 time)
+ *   32           Binary_stamp  Binary output   Binary_in's bytes, then one byte: steps completed mod 256
+ *                              (what a host passes on changes every step)
+ *   34           Binary_sum    Int32 output    the sum of Binary_in's bytes (a Binary's effect in a number)
  *
  * fmi3Get<T> of a value reference of another type is an error (logged), as the standard has it.
  */
@@ -21,14 +24,14 @@
 #include "fmi3Functions.h"
 
 enum { T_F64, T_F32, T_I8, T_U8, T_I16, T_U16, T_I32, T_U32, T_I64, T_U64, T_BOOL, T_ENUM, T_BIN, N_TYPES };
-enum { VR_TIME = 0, VR_STEPS = 30, VR_VEC = 31, N_VR = 32 };
+enum { VR_TIME = 0, VR_STEPS = 30, VR_VEC = 31, VR_STAMP = 32, VR_SUM = 34, N_VR = 35 };   /* odd value references are the inputs */
 #define MAX_BINARY 64
 
 typedef struct {
     double f;          /* Float64, Float32 */
     int64_t i;         /* signed integers, Enumeration, Boolean */
     uint64_t u;        /* unsigned integers */
-    uint8_t bin[MAX_BINARY];
+    uint8_t bin[MAX_BINARY + 1];   /* Binary_stamp: an input's bytes and one more */
     size_t bin_size;
 } Value;
 
@@ -42,7 +45,8 @@ typedef struct {
 } Instance;
 
 static int type_of(fmi3ValueReference vr) {
-    return (vr >= 1 && vr <= 2 * N_TYPES) ? (int)((vr - 1) / 2) : vr == VR_TIME ? T_F64 : vr == VR_STEPS ? T_U64 : -1;
+    return (vr >= 1 && vr <= 2 * N_TYPES) ? (int)((vr - 1) / 2) : vr == VR_TIME ? T_F64 : vr == VR_STEPS ? T_U64
+           : vr == VR_STAMP ? T_BIN : vr == VR_SUM ? T_I32 : -1;
 }
 
 static fmi3Status say(Instance *m, fmi3Status status, const char *text) {
@@ -73,6 +77,12 @@ static void start_values(Instance *m) {
 
 static void outputs(Instance *m) {
     for (int k = 0; k < N_TYPES; k++) m->v[2 * k + 2] = m->v[2 * k + 1];
+    Value *in = &m->v[2 * T_BIN + 1], *stamp = &m->v[VR_STAMP];
+    memcpy(stamp->bin, in->bin, in->bin_size);
+    stamp->bin[in->bin_size] = (uint8_t)(m->v[VR_STEPS].u & 0xff);
+    stamp->bin_size = in->bin_size + 1;
+    m->v[VR_SUM].i = 0;
+    for (size_t k = 0; k < in->bin_size; k++) m->v[VR_SUM].i += in->bin[k];
 }
 
 const char *fmi3GetVersion(void) { return fmi3Version; }
