@@ -243,3 +243,7 @@ def test_export_ssp_writes_the_types_ssp_has_and_refuses_the_others_by_name(fmu:
     proc = teleop("export-ssp", str(path), str(tmp_path / "u.ssp"))
     assert proc.returncode == 2 and "Traceback" not in proc.stderr and not (tmp_path / "u.ssp").exists()
     assert "'a.UInt8_in' is of type UInt8, which SSP 1.0 has no value type for" in proc.stderr
+    path.write_text(path.read_text().replace("UInt8_in: 3", "Binary_in: '0a'"))
+    proc = teleop("export-ssp", str(path), str(tmp_path / "v.ssp"))
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr and not (tmp_path / "v.ssp").exists()
+    assert "'a.Binary_in' is of type Binary, which SSP 1.0 has but export-ssp does not write yet" in proc.stderr

@@ -212,14 +212,16 @@ SSP_TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 
 
 def _without_ssp_type(structure: Any, components: dict[str, Any]) -> list[Problem]:
-    """FMI 3 ports of a type SSP 1.0 has none for (Float32, Int8 .. UInt64) that the scenario connects, sets or
-    records: refused, rather than written as a file no tool reads."""
+    """FMI 3 ports of a type SSP 1.0 has none for (Float32, Int8 .. UInt64), or one not written yet (Binary), that
+    the scenario connects, sets or records: refused, rather than written as a file no tool reads."""
     used = {(c.src, c.src_var) for c in structure.connections} | {(c.dst, c.dst_var) for c in structure.connections}
     used |= {(n, v) for n, spec in structure.components.items() for v in (*spec.parameters, *spec.inputs)}
     used |= set(structure.record)
     return [Problem(structure.components[n].where or structure.where.get("record", ""),
-                    f"'{n}.{v}' is of type {port.type}, which SSP 1.0 has no value type for (it has "
-                    f"{', '.join(SSP_TYPES)}): export-ssp cannot write it; run the scenario itself")
+                    f"'{n}.{v}' is of type {port.type}, which "
+                    + (f"SSP 1.0 has but export-ssp does not write yet (it writes {', '.join(SSP_TYPES)})"
+                       if port.type == "Binary" else f"SSP 1.0 has no value type for (it has {', '.join(SSP_TYPES)})")
+                    + ": export-ssp cannot write it; run the scenario itself")
             for n, v in sorted(used) for port in [components[n].ports.get(v)] if n in components
             if port is not None and port.type not in SSP_TYPES]
 
