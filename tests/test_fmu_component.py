@@ -155,7 +155,7 @@ def test_every_type_is_set_and_read_and_a_wrong_name_or_value_is_refused(types):
         types.bind(["u", "nope"], [])
     assert str(e.value) == ("component 't': bind failed: 'nope' is not a variable of Types.fmu that teleop "
                             "exchanges (Real, Integer, Enumeration, Boolean, String, Float32, Int8, UInt8, Int16, UInt16, "
-                            "UInt32, Int64, UInt64)")
+                            "UInt32, Int64, UInt64, Binary)")
 
 
 def test_the_buffers_of_every_type_carry_one_step(types):

@@ -101,6 +101,21 @@ def test_a_human_who_does_not_balance_falls_and_the_run_says_so(tmp_path):
     assert s["completion_time"] is None and s["sim_time"] < 3.0
 
 
+def test_the_mappings_choice_is_mapping_mode_and_the_old_name_is_refused_naming_it(tmp_path):
+    """mapping: ff reaches the Mapping as mapping.mode (mapping.mapping crashed OMSimulator's Python API); a file
+    that still sets mapping.mapping is refused at check, the Mapping's parameters listed, mode first."""
+    path = tmp_path / "ff.yaml"
+    path.write_text(f"extends: {SCENARIOS / 'position-ff-lisa-off.yaml'}\n")
+    mapping = load_scenario(path).structure.components["mapping"].parameters
+    assert mapping["mode"] == 2 and "mapping" not in mapping
+    path.write_text(f"extends: {SCENARIOS / 'position-fb-lisa-off.yaml'}\nparameters: {{mapping.mapping: 2}}\n")
+    proc = subprocess.run([sys.executable, "-m", "orchestrator.ui.cli", "check", str(path)], capture_output=True,
+                          text=True)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert (f"{path}:2: component 'mapping' has no parameter 'mapping' (parameter) Its parameters: mode, gain, "
+            in proc.stderr)
+
+
 def test_a_run_that_reaches_its_stop_time_times_out(tmp_path):
     path = tmp_path / "short.yaml"
     path.write_text(f"extends: {SCENARIOS / 'position-fb-lisa-off.yaml'}\nstop_time: 4.0\n")

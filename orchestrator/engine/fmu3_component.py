@@ -28,9 +28,9 @@ from ctypes import (byref, c_bool, c_char_p, c_double, c_float, c_int, c_int8, c
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
-from ..core.component import ComponentTerminated
 from fmpy.fmi3 import fmi3Binary
 
+from ..core.component import ComponentTerminated
 from ..core.values import typed
 from .fmu_component import FMI3_TYPES, FMI_WARNING, FmuComponent, _unpacked, typed_exchange
 
@@ -225,7 +225,7 @@ class Fmu3Component(FmuComponent):
 
 def _start_bytes(start: Any) -> bytes:
     """A Binary input's start value (hex text in the model description) as bytes; none, or text that is not
-    hex, as no bytes (the FMU keeps its own start value until the first set)."""
+    hex, as no bytes (only connected inputs are bound: each macro step copies into them before the set)."""
     try:
         return typed("Binary", start) if start is not None else b""
     except ValueError:
