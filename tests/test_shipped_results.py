@@ -210,9 +210,14 @@ SWEEP_ROOTS = sorted(p.parent for p in DOCS.rglob("sweep.csv") if any(p.parent.g
 def test_a_shipped_studys_arms_table_rederives_from_its_arms(root, tmp_path):
     from orchestrator.apps.study.arms import write_arms_outputs
 
+    from orchestrator.apps.study.planner import read_plan, write_plan
+
     write_arms_outputs(load_study(_study_file(root)), tmp_path, arms_from=root)
     for name in ("arms.csv", "report.md"):
         assert (tmp_path / name).read_bytes() == (root / name).read_bytes(), f"{_label(root)}/{name}"
+    if (root / "plan.json").exists():       # the plan's counts and costs follow from its own pilot pairs
+        write_plan(read_plan(root / "plan.json"), tmp_path / "plan.json")
+        assert (tmp_path / "plan.json").read_bytes() == (root / "plan.json").read_bytes()
 
 
 @pytest.mark.parametrize("root", SWEEP_ROOTS, ids=_label)

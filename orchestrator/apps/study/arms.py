@@ -17,13 +17,14 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ...core.errors import Problem
-from .analysis import CombinationRow, TrialRow, findings, read_csv
+from .analysis import CombinationRow, findings, read_csv
 from .analysis.decisions import Decision, decisions
 from .analysis.rows import csv_text
 from .analysis.text import md_table
 from .inference import Interval
 from .model import ARMS_RULE, Study, StudyError, SweepStudy
 from .planner import planned_study
+from .rederive import read_trials
 from .runner import StudyRun, refuse_plain_folder, run_study
 
 
@@ -75,7 +76,7 @@ def arm_findings(study: Study, out: Path) -> list[ArmFinding]:
         folder = Path(out) / arm.name
         combos = read_csv(folder / "combinations.csv", CombinationRow)
         found = findings(combos)
-        for number, d in decisions(combos, read_csv(folder / "trials.csv", TrialRow)).items():
+        for number, d in decisions(combos, read_trials(folder)).items():
             rows.append(_arm_finding(arm.name, number, found, d))
     return rows
 
