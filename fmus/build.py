@@ -2,11 +2,15 @@
 
 ``ensure_fmus()`` is what a run calls: it returns the cached .fmu files and
 builds only those whose sources (slave module, the bundled ``fmus`` package,
-this file, pythonfmu's version) changed. Two builds from the same sources give
+this file, pythonfmu's version, the export library) changed. Two builds from the same sources give
 the same bytes: the model description is deterministic (``fmus.base``) and the
 zip is rewritten with sorted entries and fixed timestamps. Builds write to a
 temporary file and move it into place, so pool or Dask workers that build at
 once cannot see half an FMU.
+
+The FMI 2 FMUs carry pythonfmu's export library built from its sources with our per-call and teardown
+patches where this machine has a C++ compiler, else the released one (``fmus/export_library.py``); each
+says which in ``documentation/pythonfmu-export.txt``, and a run's summary.json in ``fmu_export``.
 
 ``--fmi 3`` builds them as FMI 3.0 co-simulation FMUs with pythonfmu3 instead (``build_fmu3``): the
 same slave modules on ``base3.py``, staged as the package ``teleop_fmus3`` (every pythonfmu and
@@ -32,6 +36,7 @@ from pathlib import Path
 from teleop_common.cache import cache_root
 
 from . import FMU_MODULES
+from .export_library import MARKER, ExportLibrary, export_library
 
 PACKAGE_DIR = Path(__file__).resolve().parent
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
@@ -62,7 +67,7 @@ def source_digest(name: str, fmi: int = 2) -> str:
     else:
         import pythonfmu
 
-        head = f"pythonfmu {pythonfmu.__version__}\n"
+        head = f"pythonfmu {pythonfmu.__version__}\nexport {export_library().identity}\n"
         files = [Path(__file__).resolve(), PACKAGE_DIR / f"{FMU_MODULES[name]}.py", *bundled_files()]
     key = (name, fmi, head, *((str(p), s.st_size, s.st_mtime_ns) for p in files for s in [p.stat()]))
     if key not in _digests:
@@ -154,11 +159,13 @@ def build_fmu3(name: str, dest: Path) -> Path:
     return dest
 
 
-def build_slave_fmu(script: Path, dest: Path, documentation: str | None = None) -> Path:
+def build_slave_fmu(script: Path, dest: Path, documentation: str | None = None,
+                    export: ExportLibrary | None = None) -> Path:
     """Build the slave class in ``script`` (which may import ``fmus``) into ``dest``, deterministically.
 
     The ``fmus`` package (base class and models) goes into the FMU's resources, so the FMU
     runs in any host. Tests use this for FMUs of their own (e.g. one that fails on purpose).
+    ``export``: the export library to carry (default ``export_library()``, the built one where it can be).
     """
     from pythonfmu import FmuBuilder
 
@@ -194,7 +201,7 @@ def build_slave_fmu(script: Path, dest: Path, documentation: str | None = None) 
         else:
             raw = _build_in_fresh_interpreter(staged_script, tmp_dir / "raw", stage / "fmus", docs)
         tmp_out = tmp_dir / "out.fmu"
-        _rewrite_deterministic(Path(raw), tmp_out)
+        _rewrite_deterministic(Path(raw), tmp_out, export or export_library())
         part = dest.with_name(f".{dest.name}.{os.getpid()}.part")
         shutil.copyfile(tmp_out, part)
         os.replace(part, dest)
@@ -226,16 +233,25 @@ def _build_in_fresh_interpreter(script: Path, dest: Path, project: Path, docs: P
     return Path(proc.stdout.strip().splitlines()[-1])
 
 
-def _rewrite_deterministic(src: Path, dest: Path) -> None:
-    """Same entries, sorted, with fixed dates and permissions."""
-    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w") as zout:
-        for info in sorted(zin.infolist(), key=lambda i: i.filename):
-            if info.is_dir():
-                continue
-            data = zin.read(info.filename)
-            out = zipfile.ZipInfo(info.filename, date_time=ZIP_DATE)
+def _rewrite_deterministic(src: Path, dest: Path, export: ExportLibrary | None = None) -> None:
+    """Same entries, sorted, with fixed dates and permissions; with ``export``, its library as the Linux
+    binary and ``MARKER`` saying which it is."""
+    entries = {}
+    with zipfile.ZipFile(src) as zin:
+        for info in zin.infolist():
+            if not info.is_dir():
+                entries[info.filename] = zin.read(info.filename)
+    if export is not None:
+        library = export.path.read_bytes()
+        for name in entries:
+            if name.startswith("binaries/linux64/") and name.endswith(".so"):
+                entries[name] = library
+        entries[MARKER] = export.marker().encode()
+    with zipfile.ZipFile(dest, "w") as zout:
+        for name, data in sorted(entries.items()):
+            out = zipfile.ZipInfo(name, date_time=ZIP_DATE)
             out.compress_type = zipfile.ZIP_DEFLATED
-            out.external_attr = (0o755 if info.filename.startswith("binaries/") else 0o644) << 16
+            out.external_attr = (0o755 if name.startswith("binaries/") else 0o644) << 16
             out.create_system = 3
             zout.writestr(out, data, compress_type=zipfile.ZIP_DEFLATED, compresslevel=9)
 
@@ -287,6 +303,9 @@ def main(argv: list[str] | None = None) -> int:
     for name in args.names or list(FMU_MODULES):
         if name not in FMU_MODULES:
             parser.error(f"no FMU named {name!r}; known: {', '.join(FMU_MODULES)}")
+    if args.fmi == 2:
+        lib = export_library()
+        print(f"pythonfmu export library: {lib.label} ({lib.note})")
     try:
         for name in args.names or list(FMU_MODULES):
             _build_one(name, args)

@@ -22,6 +22,7 @@ from ..engine.kernel import PROFILE_EVERY
 from ..engine.observers import FinalValues, Recorder, StopConditions
 from ..formats.results import OutputError, package_versions, write_result
 from .experiments import report_for
+from .fmu_export import fmu_export
 from .isolate import track
 from .live import WindowOpener, live_setup
 from .report import NO_REPORT, TrialData, TrialReport
@@ -122,6 +123,7 @@ def trial_summary(scenario: Scenario, components: dict[str, Component], result: 
         "stopped_by": str(stops.fired) if stops.fired else result.stopped_by if result.outcome == "terminated" else None,
         "error": _error_record(result),
         "fmus": {n: c.identity()["sha256"] for n, c in components.items() if "sha256" in c.identity()},
+        "fmu_export": fmu_export(components),
         "components": {n: c.identity() for n, c in components.items()},
         "trace": {"file": "trace.csv", "rows": len(recorder.times), "columns": ["time", *recorder.names],
                   "rate_hz": 1.0 / (structure.step * structure.record_every)},
