@@ -1,8 +1,8 @@
 """pythonfmu's C++ layer per FMI call, one library build against another, in one run.
 
 The same FMUs are repacked with each given ``libpythonfmu-export.so`` (the released one from
-the installed pythonfmu, and any builds given with ``--lib NAME=PATH``, e.g. a build of the
-sources as released and one with the per-call patch of docs/pythonfmu-overhead.md), then:
+the installed pythonfmu; ``built``, the patched library our FMUs carry where this machine built it,
+fmus/export_library.py; and any builds given with ``--lib NAME=PATH``), then:
 
 1. per call into a slave whose Python side does nothing (``get_real`` returns a list,
    ``set_real`` and ``do_step`` return at once): the C++ layer alone, for 1 and 8 values, with
@@ -151,11 +151,13 @@ def main() -> int:
     parser.add_argument("--calls", type=int, default=20000)
     parser.add_argument("--no-trials", action="store_true")
     args = parser.parse_args()
-    import pythonfmu
     from fmus.build import ensure_fmus
+    from fmus.export_library import export_library, released_library
     from pythonfmu import FmuBuilder
 
-    libs = {"released": Path(pythonfmu.__file__).parent / "resources" / "binaries" / "linux64" / "libpythonfmu-export.so"}
+    libs = {"released": released_library().path}
+    if export_library().built:
+        libs["built"] = export_library().path
     for item in args.lib:
         name, _, path = item.partition("=")
         libs[name] = Path(path)
@@ -182,16 +184,15 @@ def main() -> int:
         triple = med["set 8"] + med["doStep"] + med["get 8"]
         print(f"   {name:12s} " + " ".join(f"{1e6 * med[k]:8.3f}" for k in keys) + f" {1e6 * triple:16.3f}")
     if trial:
-        print(f"2. shipped trial, thread CPU us per macro step of the loop (median of {args.rounds} rounds; "
-              f"ratio to '{base}' within a round: median, range)")
+        print(f"2. shipped trial, thread CPU us per macro step of the loop: median [range] of {args.rounds} rounds; "
+              f"ratio to '{base}' within a round: median (range), then each round's")
         for name, res in trial.items():
-            parts = []
             for kernel in ("python", "native"):
                 xs = res[kernel]
                 ratios = [x / b for x, b in zip(xs, trial[base][kernel])]
-                parts.append(f"{kernel} {1e6 * statistics.median(xs):6.2f} ({statistics.median(ratios):.3f}, "
-                             f"{min(ratios):.3f}-{max(ratios):.3f})")
-            print(f"   {name:12s} " + "   ".join(parts))
+                print(f"   {name:12s} {kernel:6s} {1e6 * statistics.median(xs):6.2f} [{1e6 * min(xs):.2f}-"
+                      f"{1e6 * max(xs):.2f}]  ratio {statistics.median(ratios):.3f} ({min(ratios):.3f}-"
+                      f"{max(ratios):.3f}): {' '.join(f'{r:.3f}' for r in ratios)}")
         print("   (the trace is the same with every library)")
     return 0
 
