@@ -33,6 +33,7 @@ from teleop_common.untrusted import UntrustedFileError, check_fmu, check_zip, ex
 from ..core.component import Component, ComponentError, ComponentTerminated, DefaultExperiment, PortSpec
 from ..core.values import BUFFER_KIND, parse_bound, typed
 from .fast_path import FastPath, NativeHandle, NativeRead
+from .instance_pool import POOL, KeptInstance
 from .pythonfmu_guard import TEARDOWN
 
 STATUS = ["OK", "Warning", "Discard", "Error", "Fatal", "Pending"]
@@ -45,6 +46,13 @@ LOG_LIMIT = 100_000
 """Log messages kept per component for fmu.log; beyond it they are counted, not kept."""
 _CTYPE = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p}
 """The C type of each exchange buffer kind (fmi2Real, fmi2Integer, fmi2Boolean, fmi2String)."""
+
+RESETS_AS_NEW = frozenset({"teleop-cosim on PythonFMU 0.7.0"})
+"""Generation tools whose FMUs come out of fmi2Reset as a fresh instance would: teleop's builder on pythonfmu 0.7.0,
+whose reset makes the slave object anew from its class (PySlaveInstance::Reset -> initialize), and whose slaves keep
+no state at module or class level (DEVELOPERS.md). A fresh instance would also run the slave's module again; a
+pythonfmu FMU made elsewhere may keep state there, and any other FMU's reset is its own: those are freed and
+instantiated anew for each trial."""
 
 _extract_lock = threading.Lock()
 _read_checked: dict[str, Any] = {}
@@ -175,7 +183,11 @@ class FmuComponent(Component, FastPath):
         binary = any(v.type == "Binary" for v in self.md.modelVariables)
         self.ports = ports_of(self.md, binary_max_sizes(self.path) if binary else None)
         self._fmu: FMU2Slave | None = None
+        self._kept: KeptInstance | None = None
         self._fatal = False
+        self._failed = False
+        """A call of this trial failed (any status past Warning but the Discard that ends the run): the instance
+        is freed at the close, not kept."""
         self._api = "fmi2"
         self._messages: list[str] = []
         self.fmi_log: list[tuple[float, int, str, str]] = []
@@ -220,23 +232,41 @@ class FmuComponent(Component, FastPath):
         return "PythonFMU" in (self.md.generationTool or "")
 
     # --- life cycle ----------------------------------------------------------------------------
+    @property
+    def resets_as_new(self) -> bool:
+        """Whether this FMU's fmi2Reset gives what a fresh instance would, so that an instance is reset and kept
+        for the next trial (``instance_pool``) rather than freed. Decided by who made it (``RESETS_AS_NEW``)."""
+        return self._api == "fmi2" and (self.md.generationTool or "") in RESETS_AS_NEW
+
     def setup(self, start_time: float, step_size: float) -> None:
         unzipped = _unpacked(self.path, self.sha256)
-        # fmpy loads the library here and raises a bare Exception when it is missing or not loadable
-        self._fmu = self._guarded("load library", lambda: FMU2Slave(
-            guid=self.md.guid, unzipDirectory=unzipped, modelIdentifier=self.md.coSimulation.modelIdentifier,
-            instanceName=self.name))
-        self._callbacks = _callbacks_for(self)
-        self._guarded("fmi2Instantiate", lambda: self._fmu.instantiate(callbacks=self._callbacks, loggingOn=True))
-        if self.made_by_pythonfmu:       # whoever made it: one from elsewhere carries no guard of its own
-            TEARDOWN.guard(unzipped)
+        self._pool_key = (unzipped, self.sha256, self.name)
+        kept = POOL.take(self._pool_key) if self.resets_as_new else None
+        if kept is None:
+            kept = self._instantiate(unzipped)
+        else:                            # its messages are this component's from now on
+            _log_targets[kept.env] = self
+        self._kept, self._fmu, self._lib = kept, kept.fmu, kept.lib
         self._guarded("fmi2SetupExperiment", lambda: self._fmu.setupExperiment(startTime=start_time))
         self._step.value = step_size
-        self._lib = lib = ctypes.PyDLL(self._fmu.dll._name) if self.made_by_pythonfmu else self._fmu.dll
         self._c = c_void_p(self._fmu.component)
+        lib = self._lib
+        self._fmi_do_step, self._fmi_set_real, self._fmi_get_real = lib.fmi2DoStep, lib.fmi2SetReal, lib.fmi2GetReal
+
+    def _instantiate(self, unzipped: str) -> KeptInstance:
+        """Load the FMU's library (fmpy binds its functions) and instantiate it with this component's logger."""
+        # fmpy loads the library here and raises a bare Exception when it is missing or not loadable
+        self._fmu = fmu = self._guarded("load library", lambda: FMU2Slave(
+            guid=self.md.guid, unzipDirectory=unzipped, modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=self.name))
+        callbacks = _callbacks_for(self)
+        self._guarded("fmi2Instantiate", lambda: fmu.instantiate(callbacks=callbacks, loggingOn=True))
+        if self.made_by_pythonfmu:       # whoever made it: one from elsewhere carries no guard of its own
+            TEARDOWN.guard(unzipped)
+        lib = ctypes.PyDLL(fmu.dll._name) if self.made_by_pythonfmu else fmu.dll
         for fname in ("fmi2DoStep", "fmi2SetReal", "fmi2GetReal"):
             getattr(lib, fname).restype = c_int
-        self._fmi_do_step, self._fmi_set_real, self._fmi_get_real = lib.fmi2DoStep, lib.fmi2SetReal, lib.fmi2GetReal
+        return KeptInstance(fmu, callbacks, callbacks.componentEnvironment, lib, POOL.number())
 
     def _log(self, env: Any, instance: bytes, status: int, category: bytes, message: bytes) -> None:
         raw = message.decode("utf-8", "replace") if message else ""
@@ -252,6 +282,7 @@ class FmuComponent(Component, FastPath):
         del self._messages[:-200]
 
     def _failure(self, call: str, time: float | None, detail: str) -> ComponentError:
+        self._failed = True
         errors = [m for m in self._messages if not m.startswith("[OK]")]
         if errors:
             detail += "; the FMU said: " + " | ".join(errors[-5:])
@@ -607,14 +638,32 @@ class FmuComponent(Component, FastPath):
 
     def close(self) -> None:
         fmu, self._fmu = self._fmu, None
+        kept, self._kept = self._kept, None
         # After fmi2Fatal the FMI standard allows no further call to the FMU, not even
         # fmi2FreeInstance; pythonfmu has already torn the instance down and freeing it again
         # corrupts the interpreter. The instance is left to the process's end.
-        if fmu is not None and not self._fatal:
-            try:
-                fmu.freeInstance()
-            except Exception:  # closing must not raise; the instance is gone either way
-                pass
+        if fmu is None or self._fatal:
+            return
+        if kept is not None and self.resets_as_new and not self._failed and self._reset(kept):
+            POOL.give(self._pool_key, kept)
+            return
+        if self._fatal:                  # the reset itself was fatal
+            return
+        try:
+            fmu.freeInstance()
+        except Exception:  # closing must not raise; the instance is gone either way
+            pass
+
+    def _reset(self, kept: KeptInstance) -> bool:
+        """fmi2Reset for the next trial; False when it failed (Fatal: the instance is left alone)."""
+        _log_targets.pop(kept.env, None)     # what the reset logs belongs to no trial (it would change this one's
+        try:                                 # summary, written after the close)
+            kept.fmu.reset()
+        except Exception as e:               # fmpy's FMICallException, with the status
+            if getattr(e, "status", 0) >= FMI_FATAL:
+                self._fatal = True
+            return False
+        return True
 
 
 def _nothing() -> None:
