@@ -4,9 +4,10 @@ as a pool or Dask worker does (``trial.execute_trial`` on each ``TrialSpec``).
 ``--other PYTHON ROOT`` runs another installation's worker (its Python and its checkout) in the same rounds,
 the two alternating from round to round (a before/after comparison). Each worker process is started per
 round; its first trial (imports, first loads) is reported apart from the rest. Medians and ranges over rounds
-of the steady trials per second, the machine's load average before and after.
+of the steady trials per second, the machine's load average before and after. ``--no-reuse`` also runs this installation's worker with every trial on fresh FMU
+instances (``instance_pool.POOL.keeping`` off), in the same rounds.
 
-    python bench/worker_trials.py [--trials N] [--rounds R] [--other PYTHON ROOT]
+    python bench/worker_trials.py [--trials N] [--rounds R] [--other PYTHON ROOT] [--no-reuse]
 """
 from __future__ import annotations
 
@@ -21,8 +22,11 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 WORKER = r'''
-import json, sys, time
+import json, os, sys, time
 t0 = time.perf_counter()
+if os.environ.get("BENCH_NO_REUSE"):
+    from orchestrator.engine.instance_pool import POOL
+    POOL.keeping = False
 from orchestrator.apps.study.model import load_study
 from orchestrator.apps.study.trial import execute_trial
 study = load_study("scenarios/study-paper.yaml")
@@ -36,8 +40,8 @@ print(json.dumps({"start": time.perf_counter() - t0 - sum(t for t, _ in times), 
 '''
 
 
-def worker(python: str, root: str, n: int) -> dict:
-    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+def worker(python: str, root: str, keep: bool, n: int) -> dict:
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", **({} if keep else {"BENCH_NO_REUSE": "1"})}
     proc = subprocess.run([python, "-c", WORKER, str(n)], cwd=root, capture_output=True, text=True, env=env,
                           check=True)
     return json.loads(proc.stdout.splitlines()[-1])
@@ -52,10 +56,13 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=8)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--other", nargs=2, metavar=("PYTHON", "ROOT"))
+    ap.add_argument("--no-reuse", action="store_true", help="this installation on fresh instances too, same rounds")
     args = ap.parse_args()
-    workers = {"this": (sys.executable, str(ROOT))}
+    workers: dict[str, tuple[str, str, bool]] = {"this": (sys.executable, str(ROOT), True)}
     if args.other:
-        workers["other"] = tuple(args.other)
+        workers["other"] = (args.other[0], args.other[1], True)
+    if args.no_reuse:
+        workers["no reuse"] = (sys.executable, str(ROOT), False)
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     rate: dict[str, list[float]] = {w: [] for w in workers}
     outside: dict[str, list[float]] = {w: [] for w in workers}
@@ -70,13 +77,13 @@ def main() -> None:
             print(f"round {r + 1} {name}: start and first trial {first[name][-1]:.2f} s, then "
                   f"{rate[name][-1]:.3f} trials/s, {outside[name][-1]:.1f} % of a trial outside its loop", flush=True)
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
-    for name, (python, root) in workers.items():
+    for name, (python, root, _) in workers.items():
         print(f"{name} ({root}): {args.rounds} rounds of {args.trials} trials, median (range): start and first trial "
               f"{spread(first[name])} s; then {spread(rate[name], '.3f')} trials/s; outside the loop "
               f"{spread(outside[name], '.1f')} %")
-    if args.other:
-        ratios = [a / b for a, b in zip(rate["this"], rate["other"])]
-        print(f"trials per second, this / other, per round: median {spread(ratios, '.3f')}")
+    for name in list(workers)[1:]:
+        ratios = [a / b for a, b in zip(rate["this"], rate[name])]
+        print(f"trials per second, this / {name}, per round: median {spread(ratios, '.3f')}")
 
 
 if __name__ == "__main__":

@@ -1,11 +1,12 @@
 """A worker keeps what it loaded (each FMU's checked model description, the FMUs' source digests, and the FMU
-instances themselves, reset at the end of a trial instead of freed: ``engine.instance_pool``) from trial to
-trial: a trial's record and trace are the same whether the worker ran no trial before it or many, and whichever
+instances themselves, kept at the end of a trial instead of freed and reset when the next trial takes them:
+``engine.instance_pool``) from trial to trial: a trial's record and trace are the same whether the worker ran no trial before it or many, and whichever
 trials those were.
 
 In process, on the test FMUs: a reused instance is the very same instance, and a parameter the trial before set
 is back at its start value; an FMU that ended its run is reused and ends the next one the same way; an instance
-that returned fmi2Fatal is neither reused nor freed; an FMU made elsewhere (C) is never kept. As a process: what
+that returned fmi2Fatal is neither reused nor freed; an FMU made elsewhere (C) is never kept; an instance whose
+reset fails is not given (freed, or after fmi2Fatal left alone). As a process: what
 is kept is freed at exit, newest first, and the process exits 0; a forked child does not take its parent's.
 """
 from __future__ import annotations
@@ -22,7 +23,7 @@ import pytest
 from engine_kit import STEP, built_fmu, kernel, make_execution  # noqa: F401
 from orchestrator.core.structure import ComponentSpec, SystemStructure
 from orchestrator.engine.fmu_component import FmuComponent
-from orchestrator.engine.instance_pool import POOL
+from orchestrator.engine.instance_pool import POOL, InstancePool, KeptInstance
 from orchestrator.engine.observers import Recorder
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -34,7 +35,7 @@ from orchestrator.apps.paper import load_scenario
 from orchestrator.apps.run import run_trial
 from orchestrator.apps.study.model import load_study
 from orchestrator.apps.study.trial import execute_trial, materialise
-from orchestrator.engine.instance_pool import POOL
+from orchestrator.engine.instance_pool import POOL, InstancePool, KeptInstance
 
 sequence, out = sys.argv[1].split(","), Path(sys.argv[2])
 study = load_study("scenarios/study-paper.yaml")
@@ -148,18 +149,37 @@ def test_an_fmu_made_elsewhere_is_freed_not_kept(kernel):
     assert result.outcome == "timeout" and POOL.kept() == kept and POOL.take(c._pool_key) is None
 
 
+@pytest.mark.parametrize("status", [3, 4], ids=["Error", "Fatal"])
+def test_an_instance_whose_reset_fails_is_not_given_and_one_that_was_fatal_is_left_alone(status):
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+
+    path = built_fmu("Faulty")
+    md = FmuComponent("f", path).md
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName=f"f;fmi2Reset={status}@2")          # its first reset answers OK, its second not
+    fmu.instantiate()
+    pool = InstancePool()
+    kept = KeptInstance(fmu, None, 0, fmu.dll, pool.number())
+    pool.give("f", kept)
+    assert pool.take("f") is kept and pool.taken == 1
+    pool.give("f", kept)
+    assert pool.take("f") is None and pool.kept() == 0 and pool.taken == 1
+    assert pool.left == ([kept] if status == 4 else [])
+
+
 EXIT = r'''
 import atexit, json, os, sys
 
 def report():                  # registered before the engine's exit handler, so it runs after it
-    from orchestrator.engine.instance_pool import POOL
+    from orchestrator.engine.instance_pool import POOL, InstancePool, KeptInstance
     print(json.dumps({"freed": POOL.freed_at_exit, "kept": POOL.kept()}), flush=True)
 
 atexit.register(report)
 sys.path.insert(0, "tests")
 from test_worker_reuse import run
 from orchestrator.engine.fmu_component import FmuComponent
-from orchestrator.engine.instance_pool import POOL
+from orchestrator.engine.instance_pool import POOL, InstancePool, KeptInstance
 
 for name in ("a", "b", "a", "b"):
     assert run(FmuComponent(name, sys.argv[1]), ["y"], "python", inputs={"u": 1.0})[0].outcome == "timeout"

@@ -234,14 +234,15 @@ class FmuComponent(Component, FastPath):
     # --- life cycle ----------------------------------------------------------------------------
     @property
     def resets_as_new(self) -> bool:
-        """Whether this FMU's fmi2Reset gives what a fresh instance would, so that an instance is reset and kept
-        for the next trial (``instance_pool``) rather than freed. Decided by who made it (``RESETS_AS_NEW``)."""
+        """Whether this FMU's fmi2Reset gives what a fresh instance would, so that an instance is kept at the close
+        and reset for the next trial (``instance_pool``) rather than freed. Decided by who made it
+        (``RESETS_AS_NEW``)."""
         return self._api == "fmi2" and (self.md.generationTool or "") in RESETS_AS_NEW
 
     def setup(self, start_time: float, step_size: float) -> None:
         unzipped = _unpacked(self.path, self.sha256)
         self._pool_key = (unzipped, self.sha256, self.name)
-        kept = POOL.take(self._pool_key) if self.resets_as_new else None
+        kept = POOL.take(self._pool_key) if self.resets_as_new else None      # reset, or None
         if kept is None:
             kept = self._instantiate(unzipped)
         else:                            # its messages are this component's from now on
@@ -644,26 +645,16 @@ class FmuComponent(Component, FastPath):
         # corrupts the interpreter. The instance is left to the process's end.
         if fmu is None or self._fatal:
             return
-        if kept is not None and self.resets_as_new and not self._failed and self._reset(kept):
+        if kept is not None and self.resets_as_new and POOL.keeping and not self._failed:
+            # Kept as it is: the trial that takes it resets it (a process that runs one trial never pays a reset).
+            # What it logs from now on is no trial's (this one's summary is written after the close).
+            _log_targets.pop(kept.env, None)
             POOL.give(self._pool_key, kept)
-            return
-        if self._fatal:                  # the reset itself was fatal
             return
         try:
             fmu.freeInstance()
         except Exception:  # closing must not raise; the instance is gone either way
             pass
-
-    def _reset(self, kept: KeptInstance) -> bool:
-        """fmi2Reset for the next trial; False when it failed (Fatal: the instance is left alone)."""
-        _log_targets.pop(kept.env, None)     # what the reset logs belongs to no trial (it would change this one's
-        try:                                 # summary, written after the close)
-            kept.fmu.reset()
-        except Exception as e:               # fmpy's FMICallException, with the status
-            if getattr(e, "status", 0) >= FMI_FATAL:
-                self._fatal = True
-            return False
-        return True
 
 
 def _nothing() -> None:

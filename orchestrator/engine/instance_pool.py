@@ -2,14 +2,17 @@
 
 A trial used to load each FMU's library through fmpy (binding every FMI function with ctypes) and instantiate
 it (pythonfmu starts the slave), then free it at the end: about 10 ms per FMU, paid again by every trial a
-worker runs. An FMU whose ``fmi2Reset`` is known to give the same instance as a fresh one is instead reset at
-the end of its trial and kept here, under its unpacked folder, content and instance name; the next trial of
-that FMU under that name takes it back and only sets it up (``fmi2SetupExperiment``, its parameters, its
-initialisation) as any trial does.
+worker runs. An FMU whose ``fmi2Reset`` is known to give the same instance as a fresh one is instead kept here
+at the end of its trial that went well, under its unpacked folder, content and instance name; the next trial of
+that FMU under that name takes it back, reset (``fmi2Reset``, about 1 ms), and sets it up
+(``fmi2SetupExperiment``, its parameters, its initialisation) as any trial does. The reset is made when the
+instance is taken, not when it is kept: a process that runs one trial (``teleop run``) never pays it.
 
 The rules it keeps (docs/pythonfmu-teardown.md):
 
-* Nothing that returned fmi2Fatal is kept, reset or freed: the component leaves it to the process's end.
+* Nothing that returned fmi2Fatal is kept, reset or freed: the component leaves it to the process's end; an
+  instance whose reset returns fmi2Fatal is left too (the pool keeps a reference, so that the callbacks it was
+  given stay in memory), one whose reset fails otherwise is freed, and the trial gets a fresh instance.
 * What is kept is freed at the process's exit by a Python exit handler, newest first (the reverse of the
   order the instances were made, as a run closes its components), while the interpreter that pythonfmu's
   slaves live in is still whole; an instance that fails to free is left as it is.
@@ -25,6 +28,7 @@ import threading
 from dataclasses import dataclass, field
 from typing import Any
 
+FMI_FATAL = 4
 KEEP_AT_MOST = 64
 """Instances kept at once; beyond it the oldest is freed (a process going through many FMUs or names)."""
 
@@ -54,30 +58,47 @@ class InstancePool:
         self._kept: dict[Any, list[KeptInstance]] = {}
         self._made = itertools.count(1)
         self._inherited: list[KeptInstance] = []
+        self.left: list[KeptInstance] = []
+        """Instances whose reset returned fmi2Fatal: never called again, not even freed."""
         self.freed_at_exit: list[int] = []
         """The numbers (``KeptInstance.made``) of the instances the exit handler freed, in the order it freed them."""
         self.taken = 0
         """Instances given back to a trial (over the process's life)."""
+        self.keeping = True
+        """False: components free their instances at the close (each trial on fresh instances, as before the pool;
+        the benchmarks compare the two in one run)."""
 
     def number(self) -> int:
         """A number for a new instance, in the order of making."""
         return next(self._made)
 
     def take(self, key: Any) -> KeptInstance | None:
-        """The newest instance kept under ``key``, now the caller's; None when there is none."""
-        with self._lock:
-            kept = self._kept.get(key)
-            if not kept:
-                return None
-            instance = kept.pop()
-            if not kept:
-                del self._kept[key]
-            instance.reused += 1
-            self.taken += 1
+        """The newest instance kept under ``key``, reset (fmi2Reset) and now the caller's; None when there is none
+        (or none that reset)."""
+        while True:
+            with self._lock:
+                kept = self._kept.get(key)
+                if not kept:
+                    return None
+                instance = kept.pop()
+                if not kept:
+                    del self._kept[key]
+            try:
+                instance.fmu.reset()
+            except Exception as e:        # fmpy's FMICallException, with the status
+                if getattr(e, "status", 0) >= FMI_FATAL:
+                    self.left.append(instance)
+                else:
+                    _free(instance)
+                continue
+            with self._lock:
+                instance.reused += 1
+                self.taken += 1
             return instance
 
     def give(self, key: Any, instance: KeptInstance) -> None:
-        """Keep ``instance`` (reset, with no fmi2Fatal ever) for the next trial that asks for ``key``."""
+        """Keep ``instance`` (no fmi2Fatal ever, no failed call in the trial that gives it) for the next trial that
+        asks for ``key``."""
         with self._lock:
             self._kept.setdefault(key, []).append(instance)
             all_kept = [(i.made, k, i) for k, items in self._kept.items() for i in items]
