@@ -1,13 +1,13 @@
 """A worker keeps what it loaded (each FMU's checked model description, the FMUs' source digests, and the FMU
 instances themselves, kept at the end of a trial instead of freed and reset when the next trial takes them:
-``engine.instance_pool``) from trial to trial: a trial's record and trace are the same whether the worker ran no trial before it or many, and whichever
-trials those were.
+``engine.instance_pool``) from trial to trial: a trial's record and trace are the same whether the worker ran no
+trial before it or many, and whichever trials those were.
 
 In process, on the test FMUs: a reused instance is the very same instance, and a parameter the trial before set
 is back at its start value; an FMU that ended its run is reused and ends the next one the same way; an instance
 that returned fmi2Fatal is neither reused nor freed; an FMU made elsewhere (C) is never kept; an instance whose
-reset fails is not given (freed, or after fmi2Fatal left alone). As a process: what
-is kept is freed at exit, newest first, and the process exits 0; a forked child does not take its parent's.
+reset fails is not given (freed, or after fmi2Fatal left alone). As a process: what is kept is freed at exit,
+newest first, and the process exits 0; a forked child does not take its parent's.
 """
 from __future__ import annotations
 
