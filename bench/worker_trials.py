@@ -66,6 +66,7 @@ def main() -> None:
     print(f"load average before: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     rate: dict[str, list[float]] = {w: [] for w in workers}
     outside: dict[str, list[float]] = {w: [] for w in workers}
+    outside_ms: dict[str, list[float]] = {w: [] for w in workers}
     first: dict[str, list[float]] = {w: [] for w in workers}
     for r in range(args.rounds):
         for name in (list(workers) if r % 2 == 0 else list(workers)[::-1]):
@@ -73,17 +74,21 @@ def main() -> None:
             steady = got["trials"][1:]
             rate[name].append(len(steady) / sum(t for t, _ in steady))
             outside[name].append(100 * (1 - sum(loop for _, loop in steady) / sum(t for t, _ in steady)))
+            outside_ms[name].append(1e3 * sum(t - loop for t, loop in steady) / len(steady))
             first[name].append(got["trials"][0][0] + got["start"])
             print(f"round {r + 1} {name}: start and first trial {first[name][-1]:.2f} s, then "
-                  f"{rate[name][-1]:.3f} trials/s, {outside[name][-1]:.1f} % of a trial outside its loop", flush=True)
+                  f"{rate[name][-1]:.3f} trials/s, {outside[name][-1]:.1f} % of a trial outside its loop "
+                  f"({outside_ms[name][-1]:.0f} ms)", flush=True)
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     for name, (python, root, _) in workers.items():
         print(f"{name} ({root}): {args.rounds} rounds of {args.trials} trials, median (range): start and first trial "
               f"{spread(first[name])} s; then {spread(rate[name], '.3f')} trials/s; outside the loop "
-              f"{spread(outside[name], '.1f')} %")
+              f"{spread(outside[name], '.1f')} %, {spread(outside_ms[name], '.0f')} ms a trial")
     for name in list(workers)[1:]:
         ratios = [a / b for a, b in zip(rate["this"], rate[name])]
         print(f"trials per second, this / {name}, per round: median {spread(ratios, '.3f')}")
+        ratios = [a / b for a, b in zip(outside_ms["this"], outside_ms[name])]
+        print(f"time outside the loop, this / {name}, per round: median {spread(ratios, '.3f')}")
 
 
 if __name__ == "__main__":
