@@ -40,7 +40,8 @@ def _cmd_study(args: argparse.Namespace) -> int:
               f"combinations, {study.total_trials} trials"
               + ("" if planned is None else " of practice, and measured trials per combination from a plan "
                  f"(a pilot of {planned.pairs} paired seeds per cell; at most {planned.most})")
-              + (f" at each of {len(study.points())} sweep points" if isinstance(study, SweepStudy) else "")
+              + (f" in all, {study.total_trials // len(study.points())} at each of {len(study.points())} sweep points"
+                 if isinstance(study, SweepStudy) else "")
               + ("" if not study.arms else f" in {len(study.arms)} arms ({', '.join(a.name for a in study.arms)})"))
         return 0
     if args.scheduler and args.workers:
