@@ -2,12 +2,13 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, Sequence
 
 import pytest
 
@@ -97,3 +98,43 @@ def kill_study_when(cmd: list[str], ready: Callable[[], bool], timeout: float = 
     finally:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
+
+
+CASE_TABLE_ENV = "TELEOP_CASE_TABLE"
+"""A file that each hostile case appends its row to (bench/hostile_cases.py sets it; unset: nothing is written)."""
+_TEMP = re.compile(r"/tmp/pytest-of-[^/\s]+/pytest-\d+/(?:popen-gw\d+/)?[^/\s]+/")
+
+
+def _cell(text: object, width: int) -> str:
+    """One cell of the table: one line, no tab, the test's temporary folders as $TMP, at most ``width`` chars."""
+    text = _TEMP.sub("$TMP/", str(text)).replace(str(ROOT) + "/", "")
+    text = " ".join(text.replace(sys.executable, "python").split())
+    return text if len(text) <= width else text[: width - 3] + "..."
+
+
+def log_case(name: str, argv: Sequence[str] | str, expected: int | str, observed: int | str,
+             first_line: str) -> None:
+    """One row of the hostile-case table: the case, the command (``teleop ...``), the exit code expected and
+    observed (or, for a case that is no command's exit, what was expected and observed, in words) and the
+    first line of the message. Called before the test's assertions, so a case that fails has its row too."""
+    path = os.environ.get(CASE_TABLE_ENV)
+    if not path:
+        return
+    if not isinstance(argv, str):
+        argv = list(argv)
+        if argv[:3] == [sys.executable, "-m", "orchestrator.ui.cli"]:
+            argv = argv[3:]
+        argv = " ".join(argv if argv[:1] == ["teleop"] else ["teleop", *argv])
+    test = os.environ.get("PYTEST_CURRENT_TEST", "").rsplit(" ", 1)[0]
+    row = [_cell(name, 90), _cell(argv, 110), _cell(expected, 80), _cell(observed, 80), _cell(first_line, 180),
+           test]
+    with open(path, "a", encoding="utf-8") as f:           # one write per row: rows of xdist's processes stay whole
+        f.write("\t".join(row) + "\n")
+
+
+def first_line(stderr: str) -> str:
+    """The first line of a message that is not argparse's usage."""
+    lines = [line for line in stderr.splitlines() if line.strip()]
+    while lines and (lines[0].startswith("usage:") or lines[0].startswith(" ")):
+        lines.pop(0)
+    return lines[0] if lines else ""

@@ -3,14 +3,13 @@ mend, and an exit code from the one table (docs/usage.md, "Exit codes"): 0 ok, 1
 3 unforeseen (a bug), 130 interrupted. The commands run in-process (``orchestrator.ui.cli.main``)."""
 from __future__ import annotations
 
-import os
 import re
 import zipfile
 from pathlib import Path
 from typing import Callable
 
 import pytest
-from conftest import SCENARIOS
+from conftest import SCENARIOS, log_case
 
 from orchestrator.engine.observers import FinalValues
 from orchestrator.ui.cli import main
@@ -133,6 +132,32 @@ def case_ssp_encrypted(tmp: Path) -> list[str]:
     return ["check", str(flagged(tmp / "x.ssp", flag=1))]
 
 
+def case_ssp_compression(tmp: Path) -> list[str]:
+    with zipfile.ZipFile(tmp / "x.ssp", "w") as z:
+        z.writestr("SystemStructure.ssd", "<x/>")
+    return ["check", str(flagged(tmp / "x.ssp", method=99))]
+
+
+def smoke_study(tmp: Path, scenario_folder: str = f"{SCENARIOS}/", extra: str = "") -> list[str]:
+    """study --check of the smoke study, its scenario template under ``scenario_folder``, ``extra`` after its seed."""
+    text = (SCENARIOS / "study-smoke.yaml").read_text()
+    text = text.replace('scenario: "', f'scenario: "{scenario_folder}').replace("seed: 2024\n", f"seed: 2024\n{extra}")
+    (tmp / "study.yaml").write_text(text)
+    return ["study", str(tmp / "study.yaml"), "--check"]
+
+
+def case_long_template(tmp: Path) -> list[str]:
+    return smoke_study(tmp, f"{'a' * 350}/")
+
+
+def case_sweep_huge(tmp: Path) -> list[str]:
+    return smoke_study(tmp, extra="sweep: {parameter: mapping.k_hmi_scale, values: [1.0, 1.0e300]}\n")
+
+
+def case_sweep_negative(tmp: Path) -> list[str]:
+    return smoke_study(tmp, extra="sweep: {parameter: mapping.k_hmi_scale, values: [-1, 1.0]}\n")
+
+
 def case_scheduler_address(tmp: Path) -> list[str]:
     return ["study", str(SCENARIOS / "study-smoke.yaml"), "--scheduler", "tcp://host:notaport"]
 
@@ -154,6 +179,10 @@ CASES = {   # name: (argv maker, exit code, what the message says)
     "an FMU member of compression method 99": (case_fmu_compression, 2, "compression method 99"),
     "a modelIdentifier climbing out with ../": (case_model_identifier_climbs, 2, "is not a C name"),
     "an SSP member flagged encrypted": (case_ssp_encrypted, 2, "is encrypted"),
+    "an SSP member of compression method 99": (case_ssp_compression, 2, "compression method 99"),
+    "a study's scenario template of a 350-character name": (case_long_template, 2, "File name too long"),
+    "a sweep point k_hmi_scale 1e300": (case_sweep_huge, 2, "is 1e+300, outside its range"),
+    "a sweep point k_hmi_scale -1": (case_sweep_negative, 2, "is -1.0, outside its range"),
     "--scheduler tcp://host:notaport": (case_scheduler_address, 2, "expected tcp://HOST:PORT"),
     "export-ssp onto a read-only filesystem": (case_export_read_only, 2, "/proc/teleop-x.ssp"),
 }
@@ -165,10 +194,7 @@ def test_each_case_ends_with_a_located_message_and_its_exit_code(name, tmp_path,
     argv = make(tmp_path)
     observed, err = teleop(capsys, *argv)
     first = first_message_line(err)
-    log = os.environ.get("TELEOP_CASE_TABLE")
-    if log:
-        with open(log, "a", encoding="utf-8") as f:
-            f.write(f"{name}\t{' '.join(argv)[:80]}\t{code}\t{observed}\t{first[:160]}\n")
+    log_case(name, argv, code, observed, first)
     assert "Traceback" not in err and "internal error" not in err, err
     assert observed == code, err
     assert says in err, err

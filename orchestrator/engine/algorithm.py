@@ -111,6 +111,7 @@ class FixedStepAlgorithm:
         self.components = components
         self.jacobi = structure.master == "jacobi"
         self.bound_outputs: dict[str, list[str]] = {}
+        self._output_slots: dict[str, dict[str, tuple[str, int]]] = {}   # output_slot's, laid out after bind
         self.extra_outputs: dict[str, set[str]] = {}
         self.slots: list[Slot] = []
         self.schedule: list[ScheduleOp] = []
@@ -131,11 +132,17 @@ class FixedStepAlgorithm:
 
     def output_slot(self, component: str, name: str) -> tuple[str, int] | None:
         """(buffer kind, index in that buffer) of an output read every step; None when it is not."""
-        names = self.bound_outputs.get(component, [])
-        if name not in names:
-            return None
-        kind = self._kind(component, name)
-        return kind, [n for n in names if self._kind(component, n) == kind].index(name)
+        # Laid out once per component: asked for every recorded output, a search of the bound outputs
+        # each time made setup quadratic in them (an FMU of 100000 outputs never got to its first step).
+        slots = self._output_slots.get(component)
+        if slots is None:
+            slots = self._output_slots[component] = {}
+            counts: dict[str, int] = {}
+            for n in self.bound_outputs.get(component, []):
+                kind = self._kind(component, n)
+                slots.setdefault(n, (kind, counts.get(kind, 0)))
+                counts[kind] = counts.get(kind, 0) + 1
+        return slots.get(name)
 
     def _kind(self, component: str, name: str) -> str:
         return BUFFER_KIND.get(self.components[component].ports[name].type, "Real")
@@ -157,6 +164,7 @@ class FixedStepAlgorithm:
             ports = comps[name].ports
             outputs[name] += [v for v in sorted(extra) if v in ports and ports[v].type in BUFFER_KIND
                               and v not in outputs[name]]
+        self._output_slots = {}
         for name, comp in comps.items():
             comp.bind(inputs[name], outputs[name])
             self.bound_outputs[name] = outputs[name]

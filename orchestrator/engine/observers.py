@@ -58,6 +58,9 @@ class Recorder:
     def __init__(self, columns: list[tuple[str, str]]) -> None:
         self.columns = columns
         self.names = [f"{c}.{v}" for c, v in columns]
+        self._column_of: dict[str, int] = {}      # name -> its first column, for column()
+        for pos, name in enumerate(self.names):
+            self._column_of.setdefault(name, pos)
         self.types: list[str] = ["Real"] * len(columns)
         """Each column's FMI type (known after ``start``)."""
         self.times: list[float] = []
@@ -110,8 +113,12 @@ class Recorder:
             self._add(sources, stored, read, [pos for pos, _ in items], (comp, None, [v for _, v in items], None))
         self._sources, self._other_sources = sources[True], sources[False]
         self._n_real = len(stored[True])
-        self._order = [(True, stored[True].index(pos)) if pos in stored[True] else (False, stored[False].index(pos))
-                       for pos in range(len(self.columns))]
+        # By lookup, not by search: searched per column, setup and writing were quadratic in the columns.
+        where: dict[int, tuple[bool, int]] = {}
+        for real in (True, False):
+            for k, pos in enumerate(stored[real]):
+                where.setdefault(pos, (real, k))
+        self._order = [where[pos] for pos in range(len(self.columns))]
 
     def _add(self, sources: dict[bool, list[Callable[[], Any]]], stored: dict[bool, list[int]],
              read: Callable[[], Any], positions: list[int], group: tuple[Any, ...]) -> None:
@@ -173,7 +180,7 @@ class Recorder:
         return [real[k] if is_real else other[k] for is_real, k in self._order]
 
     def column(self, name: str) -> list[Any]:
-        is_real, k = self._order[self.names.index(name)]
+        is_real, k = self._order[self._column_of[name]]
         n = self._n_real if is_real else len(self.columns) - self._n_real
         store = self.values if is_real else self.others
         return [store[i * n + k] for i in range(len(self.times))]
