@@ -126,15 +126,17 @@ def log_case(name: str, argv: Sequence[str] | str, expected: int | str, observed
             argv = argv[3:]
         argv = " ".join(argv if argv[:1] == ["teleop"] else ["teleop", *argv])
     test = os.environ.get("PYTEST_CURRENT_TEST", "").rsplit(" ", 1)[0]
-    row = [_cell(name, 90), _cell(argv, 110), _cell(expected, 80), _cell(observed, 80), _cell(first_line, 180),
+    row = [_cell(name, 90), _cell(argv, 110), _cell(expected, 200), _cell(observed, 200), _cell(first_line, 180),
            test]
     with open(path, "a", encoding="utf-8") as f:           # one write per row: rows of xdist's processes stay whole
         f.write("\t".join(row) + "\n")
 
 
 def first_line(stderr: str) -> str:
-    """The first line of a message that is not argparse's usage."""
+    """The message's first line (after argparse's usage lines), with the first problem of a list of them."""
     lines = [line for line in stderr.splitlines() if line.strip()]
     while lines and (lines[0].startswith("usage:") or lines[0].startswith(" ")):
         lines.pop(0)
+    if len(lines) > 1 and re.search(r"\d+ problems? in ", lines[0]):
+        return f"{lines[0]} {lines[1].strip()}"
     return lines[0] if lines else ""

@@ -34,6 +34,7 @@ from orchestrator.core.errors import TeleopError
 from orchestrator.formats.results import OutputError, write_result
 from orchestrator.engine.interrupt import Interrupted, InterruptStop
 from orchestrator.engine.observers import Recorder
+from conftest import first_line, log_case
 from test_hil import free_udp_ports
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -188,6 +189,8 @@ def test_run_interrupted_keeps_the_trace_marked_and_exits_130(built_fmus, tmp_pa
     out = tmp_path / "run"
     proc = _signalled([*TELEOP, "run", str(LONG), "--out", str(out), "--no-plot"], sig, after, tmp_path,
                       ready=out.exists)
+    log_case(f"{signal.Signals(sig).name} into teleop run {after} s after its folder was made", proc.args, 130,
+             proc.returncode, first_line(proc.stderr))
     clean_refusal(proc, 130, "interrupted")
     assert "component" not in proc.stderr             # no component blamed
     if (out / "summary.json").exists():               # past the start: the trace so far, marked
@@ -344,6 +347,9 @@ def test_a_replayed_open_is_refused(emulator):
     time.sleep(0.05)
     sock.sendto(_open(config, 5), address)        # the same bytes again
     again = _answer(sock)
+    log_case("an OPEN replayed to the lisa emulator after its session closed", "teleop emulate lisa",
+             "REFUSED (replay)", P.KIND_NAMES.get(again.kind, str(again.kind)) if again else "no answer",
+             again.json().get("reason", "") if again else "")
     assert again is not None and again.kind == P.REFUSED and "replay" in again.json()["reason"]
     record("link", "replayed OPEN")
 
@@ -772,8 +778,10 @@ def test_an_ssp_with_two_components_of_one_name_is_refused(exported_ssp, tmp_pat
     ssd = re.sub(rf'(<ssd:Component [^>]*name=")({second})(")', rf"\g<1>{first}\g<3>", ssd, count=1)
     path = tmp_path / "twice.ssp"
     path.write_bytes(_rezip(exported_ssp, {"SystemStructure.ssd": ssd.encode()}))
-    assert main(["check", str(path)]) == 2
+    code = main(["check", str(path)])
     err = capsys.readouterr().err
+    log_case("an SSP with two components of the same name", ["check", str(path)], 2, code, first_line(err))
+    assert code == 2
     assert f"component '{first}' is named twice" in err and "twice.ssp" in err, err
     assert "Traceback" not in err
     record("files", "ssp duplicate component name")

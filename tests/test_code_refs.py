@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import SCENARIOS
+from conftest import SCENARIOS, first_line, log_case
 
 from orchestrator.apps.paper import load_scenario
 from orchestrator.core.component import ComponentError
@@ -31,6 +31,8 @@ def test_check_runs_no_code_a_file_names(tmp_path):
     scenario.write_text(f'components: {{"touch {victim}": {{adapter: "os:system"}}}}\n')
     for command in ("check", "run"):
         result = teleop(command, str(scenario), cwd=tmp_path)
+        log_case(f"teleop {command} of a file naming os:system", result.args, 2, result.returncode,
+                 first_line(result.stderr))
         assert not victim.exists(), f"teleop {command} ran os.system"
         assert result.returncode == 2, result.stderr
         assert "Traceback" not in result.stderr
@@ -45,6 +47,8 @@ def test_allow_code_still_takes_only_component_classes(tmp_path):
     scenario.write_text(f'components: {{"touch {victim}": {{adapter: "os:system"}}, '
                         f'p: {{adapter: "subprocess:Popen"}}, b: {{adapter: "builtins:exec"}}}}\n')
     result = teleop("check", "--allow-code", str(scenario), cwd=tmp_path)
+    log_case("--allow-code and os:system, subprocess:Popen, builtins:exec", result.args, 2, result.returncode,
+             first_line(result.stderr))
     assert not victim.exists()
     assert result.returncode == 2 and "Traceback" not in result.stderr, result.stderr
     assert "is not a Component class" in result.stderr
@@ -83,6 +87,10 @@ def test_check_lists_the_code_a_file_runs(tmp_path):
     refused = teleop("check", str(scenario), cwd=tmp_path)
     assert refused.returncode == 2 and "names code" in refused.stderr, refused.stderr
     allowed = teleop("check", "--allow-code", str(scenario), cwd=tmp_path)
+    log_case("a Component class by module:Class, refused", refused.args, 2, refused.returncode,
+             first_line(refused.stderr))
+    listed = next((line.strip() for line in allowed.stdout.splitlines() if "Python code" in line), "")
+    log_case("the same with --allow-code: check lists the code it runs", allowed.args, 0, allowed.returncode, listed)
     assert allowed.returncode == 0, allowed.stderr
     assert "code it runs: lisa: Python code lisa_model_adapter:LisaModelAdapter (allowed by --allow-code)" \
         in allowed.stdout

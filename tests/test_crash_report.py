@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import built_test_fmu
+from conftest import built_test_fmu, first_line, log_case
 from test_isolate import ENV, TELEOP, scenario, teleop
 
 from orchestrator.engine import calls
@@ -32,6 +32,9 @@ def crash_fmu(tmp_path: Path) -> Path:
 
 def died(r: subprocess.CompletedProcess, signum: int) -> tuple[str, str, str]:
     """(signal name, where, time) of the one crash line; the process ended by ``signum``."""
+    line = next((line for line in r.stderr.splitlines() if "died (signal" in line), first_line(r.stderr))
+    log_case(f"an FMU that {'segfaults' if signum == signal.SIGSEGV else 'aborts'} in teleop run's own process",
+             r.args, -signum, r.returncode, line)
     assert r.returncode == -signum, (r.returncode, r.stderr)
     found = LINE.findall(r.stderr)
     assert len(found) == 1, r.stderr

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import log_case
 
 from hardware import protocol as P
 from hardware.body_link import BodyReceiver, BodySender
@@ -172,12 +173,16 @@ def test_body_packets_are_taken_in_their_session_only_and_once(body_link):
     old_style = P.encode_floats(P.BODY, P.PERSON, 0, 0, 1, (1.0, 0.25, 0.0, 0.0, -700.0), KEY)
     attacker.sendto(old_style, link.plate_sock.getsockname())    # protocol 2's BODY, tagged with the link key
     until(lambda: False, 0.05, poll=link.poll)
+    log_case("20 captured BODY packets and one of protocol 2 replayed from another address", "BodyReceiver",
+             "none taken (21 foreign)", f"{link.plate.taken - 20} taken ({link.plate.rejected.foreign} foreign)", "")
     assert link.plate.taken == 20 and link.plate.rejected.foreign == 21        # not from the session's sender
     # The sender itself replaying (as a sender spoofing its address would): stale, by number.
     for data in captured:
         link.lisa.sock.sendto(data, link.plate_sock.getsockname())
     link.lisa.sock.sendto(old_style, link.plate_sock.getsockname())
     until(lambda: False, 0.05, poll=link.poll)
+    log_case("the same 20 BODY packets replayed from the sender's own address", "BodyReceiver",
+             "none taken (20 stale)", f"{link.plate.taken - 20} taken ({link.plate.rejected.stale} stale)", "")
     assert link.plate.taken == 20 and link.plate.rejected.stale == 20
     assert link.plate.rejected.reasons.get("session") == 1
     # A new session (the LISA emulator restarted, a new trial): the old session's packets are worth nothing.
@@ -187,6 +192,9 @@ def test_body_packets_are_taken_in_their_session_only_and_once(body_link):
     for data in captured:
         link.lisa.sock.sendto(data, link.plate_sock.getsockname())
     until(lambda: False, 0.05, poll=link.poll)
+    log_case("the old session's BODY packets replayed into a new session", "BodyReceiver",
+             "none taken; CoP stays the new session's 0.01", f"{link.plate.taken - 23} taken; CoP "
+             f"{link.plate.contact[0]}", "")
     assert link.plate.taken == 23 and link.plate.contact[0] == 0.01
     attacker.close()
 
@@ -216,8 +224,11 @@ def test_a_body_open_does_not_replace_a_body_session_in_use_and_a_replayed_one_i
     attacker = udp()
     attacker.sendto(replay, link.plate_sock.getsockname())
     until(lambda: False, 0.05, poll=lambda: restarted.poll(time.perf_counter_ns()))
-    assert restarted.peer is None and restarted.rejected.stale == 1
     answer = P.decode(attacker.recv(P.MAX_PACKET))
+    log_case("a body OPEN replayed to a receiver restarted on the same nonce store", "BodyReceiver",
+             "refused (replay), no session", f"{P.KIND_NAMES.get(answer.kind, answer.kind)}, peer {restarted.peer}",
+             answer.json().get("reason", ""))
+    assert restarted.peer is None and restarted.rejected.stale == 1
     assert answer.kind == P.REFUSED and P.authentic(answer, KEY) and "replay" in answer.json()["reason"]
     attacker.close()
     other.sock.close()
@@ -293,6 +304,8 @@ def test_the_host_takes_status_close_and_refused_only_numbered_above_the_last():
         device.send(P.REFUSED, 1, json_value={"reason": "replayed refusal"})
         time.sleep(0.02)
         a.advance(1e-3, 1e-3)                                     # none of them ends or changes anything
+        log_case("a replayed STATUS, CLOSE and REFUSED from the device's address", "LisaUdp (the host)",
+                 "none taken (3 stale)", f"{a.statuses - 1} taken ({a.rejected.stale} stale)", "")
         assert a.statuses == 1 and a.rejected.stale == 3
         device.send(P.CLOSE, 3, json_value={"reason": "the device ended it"})
         time.sleep(0.02)
@@ -326,6 +339,8 @@ def test_an_open_without_an_answer_says_why_as_far_as_the_host_can_tell(answer, 
         if device is not None:
             device.stop()
             device.sock.close()
+    log_case(f"an OPEN to a device that is {answer}", "LisaUdp.enter_initialization",
+             "ComponentError: " + "; ".join(words), "ComponentError", str(e.value).splitlines()[0])
     for w in words:
         assert w in str(e.value), str(e.value)
     assert "docs/HIL.md" in str(e.value) or answer == "closed"
@@ -354,6 +369,9 @@ def test_a_session_opened_and_never_commanded_is_closed_safe_and_the_device_is_f
 
         assert open_from(host, 1).kind == P.OPENED
         refused = open_from(other, 2)
+        log_case("an OPEN from another host into a session opened, not yet commanded", "ForceplateEmulator",
+                 "REFUSED; the open session goes on", P.KIND_NAMES.get(refused.kind, str(refused.kind)),
+                 refused.json().get("reason", ""))
         assert refused.kind == P.REFUSED and "opened, not yet started" in refused.json()["reason"]
         assert until(lambda: any(e["event"] == "closed" for e in events), 5.0)
         closed = [e for e in events if e["event"] == "closed"][0]

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import first_line, log_case
 
 from hardware import protocol as P
 from teleop_common.untrusted import UntrustedFileError, read_bounded, regular_file
@@ -36,6 +37,7 @@ def test_a_fifo_given_as_a_scenario_or_study_is_refused_by_its_type(tmp_path: Pa
                                                                      command: list[str]) -> None:
     args = [command[0], str(fifo), *command[1:]] + ([str(tmp_path / "x.ssp")] if command[0] == "export-ssp" else [])
     r = teleop(*args, cwd=tmp_path)
+    log_case(f"a FIFO as the file of {' '.join(command)}", r.args, 2, r.returncode, first_line(r.stderr))
     assert r.returncode == 2, r.stderr
     assert "FIFO" in r.stderr and str(fifo.name) in r.stderr and "Traceback" not in r.stderr, r.stderr
 
@@ -43,8 +45,10 @@ def test_a_fifo_given_as_a_scenario_or_study_is_refused_by_its_type(tmp_path: Pa
 def test_a_fifo_or_a_device_as_an_ssp_or_calibration_data_is_refused(tmp_path: Path) -> None:
     os.mkfifo(tmp_path / "pipe.ssp")
     r = teleop("check", str(tmp_path / "pipe.ssp"), cwd=tmp_path)
+    log_case("a FIFO as an SSP", r.args, 2, r.returncode, first_line(r.stderr))
     assert r.returncode == 2 and "FIFO" in r.stderr, r.stderr
     r = teleop("calibrate", "forceplate", "/dev/zero", "--out", str(tmp_path / "c.json"), cwd=tmp_path)
+    log_case("a device (/dev/zero) as calibration data", r.args, 2, r.returncode, first_line(r.stderr))
     assert r.returncode == 2 and "a device" in r.stderr and "/dev/zero" in r.stderr, r.stderr
     assert not (tmp_path / "c.json").exists()
 
@@ -53,6 +57,8 @@ def test_a_fifo_as_the_link_key_file_is_refused(tmp_path: Path) -> None:
     key = tmp_path / "link.key"
     os.mkfifo(key, 0o600)
     r = teleop("emulate", "lisa", "--port", "0", cwd=tmp_path, env={P.KEY_FILE_ENV: str(key)})
+    log_case("a FIFO as the link key file", ["TELEOP_LINK_KEY_FILE=pipe", *r.args], 2, r.returncode,
+             first_line(r.stderr))
     assert r.returncode == 2 and "FIFO" in r.stderr and str(key) in r.stderr, r.stderr
 
 
@@ -67,6 +73,8 @@ def test_a_2_gib_scenario_is_refused_by_its_size_before_it_is_read(tmp_path: Pat
     r = subprocess.run([sys.executable, "-c", measure, *TELEOP, "check", str(big)], capture_output=True, text=True,
                        cwd=tmp_path, timeout=120)
     peak_kib, code, err = r.stdout.split("\n", 2)
+    log_case("a 2 GiB scenario file (sparse)", [*TELEOP, "check", str(big)], 2, code,
+             f"{first_line(err)} [peak {int(peak_kib) >> 10} MiB resident]")
     assert code == "2", err
     assert f"{2 << 30} bytes" in err and "at most 1048576" in err and "big.yaml" in err, err
     assert int(peak_kib) < 512 << 10, f"{peak_kib} KiB resident: the file was read"    # 2 GiB were not
@@ -97,3 +105,39 @@ def test_the_nonce_intake_keeps_the_nonce_and_refuses_what_it_cannot_keep(tmp_pa
     pkt = P.decode(P.encode_json(P.OPEN, P.LISA, 0, 1, 1, other, KEY, stamp_ns=time.time_ns()))
     category, reason = P.take_nonce(pkt, other, broken)
     assert category == "malformed" and "nonces.txt" in reason
+
+
+FULL = "mount -t tmpfs -o size=$1 tmpfs \"$2\" || exit 99\nm=$2\nshift 2\n\"$@\"\nrc=$?\necho \"left: $(ls -A \"$m\")\" >&2\nexit $rc\n"
+"""A shell that mounts a tmpfs of size $1 on $2 (in a mount namespace of its own), runs the rest, and says what
+the command left on that filesystem."""
+
+
+def on_a_full_disk(size: str, mount: Path, *command: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    if subprocess.run(["unshare", "-rm", "true"], capture_output=True).returncode != 0:
+        pytest.skip("no mount namespace here (unshare -rm): a small filesystem cannot be made")
+    mount.mkdir()
+    return subprocess.run(["unshare", "-rm", "sh", "-c", FULL, "sh", size, str(mount), *TELEOP, *command],
+                          capture_output=True, text=True, timeout=300, env={**os.environ, **(env or {})})
+
+
+@pytest.mark.parametrize("case", ["export-ssp", "study", "fmu cache"])
+def test_a_full_disk_ends_the_command_with_the_mend_and_leaves_no_part_file(tmp_path: Path, case: str) -> None:
+    """These printed tracebacks: an SSP written onto a full filesystem, a study whose disk fills as it stores its
+    trials, an FMU cache on a full disk (the FMUs built into it)."""
+    disk = tmp_path / "disk"
+    base = str(Path(__file__).resolve().parents[1] / "scenarios" / "position-fb-lisa-off.yaml")
+    if case == "export-ssp":
+        r = on_a_full_disk("256k", disk, "export-ssp", base, str(disk / "x.ssp"))
+    elif case == "study":
+        r = on_a_full_disk("48k", disk, "study", base.replace("position-fb-lisa-off", "study-smoke"), "--out",
+                           str(disk / "s"), "--workers", "1", "--quiet")
+    else:
+        r = on_a_full_disk("256k", disk, "check", base, env={"TELEOP_FMU_CACHE": str(disk / "cache")})
+    message = [line for line in r.stderr.splitlines() if not line.startswith("left:")]
+    log_case(f"{case} on a full disk (tmpfs)", r.args[6:], 2, r.returncode, first_line("\n".join(message)))
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
+    assert "No space left on device; free some space on that disk, or write elsewhere" in r.stderr, r.stderr
+    assert ".part" not in r.stderr.split("left:")[-1], r.stderr
+    if case == "export-ssp":
+        assert f"{disk / 'x.ssp'}: No space" in r.stderr and r.stderr.rstrip().endswith("left:"), r.stderr

@@ -13,6 +13,7 @@ import zipfile
 from pathlib import Path
 
 import pytest
+from conftest import first_line, log_case
 
 ROOT = Path(__file__).resolve().parents[1]
 TELEOP = [sys.executable, "-m", "orchestrator.ui.cli"]
@@ -25,6 +26,8 @@ def interrupted(args: list[str], delay: float, cwd: Path) -> tuple[int, str]:
     time.sleep(delay)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=300)
+    log_case(f"SIGINT into {args[0]} after {delay} s", [*TELEOP, *args], "130 (or -2 before teleop loaded), "
+             "nothing half-written", p.returncode, first_line(err))
     return p.returncode, err
 
 

@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import built_test_fmu
+from conftest import built_test_fmu, first_line, log_case
 
 TELEOP = [sys.executable, "-m", "orchestrator.ui.cli"]
 ENV = {**os.environ, "TELEOP_TRACEBACK": ""}
@@ -48,6 +48,7 @@ def test_a_segfault_in_do_step_is_reported_with_its_component_call_and_time(tmp_
     path = scenario(tmp_path, crash_fmu, crash_at=0.5)
     out = tmp_path / "out"
     r = teleop("run", str(path), "--isolate", "--out", str(out), cwd=tmp_path)
+    log_case("an FMU that segfaults in doStep, run --isolate", r.args, 1, r.returncode, first_line(r.stderr))
     assert r.returncode == 1, r.stderr
     assert "Traceback" not in r.stderr
     assert "died (signal SIGSEGV)" in r.stderr and "component 'bad'" in r.stderr, r.stderr
@@ -68,6 +69,8 @@ def test_a_hung_do_step_ends_at_the_trial_timeout(tmp_path: Path, crash_fmu: Pat
     path = scenario(tmp_path, crash_fmu, hang_at=0.3)
     t0 = time.monotonic()
     r = teleop("run", str(path), "--trial-timeout", "2", "--out", str(tmp_path / "out"), cwd=tmp_path)
+    log_case("an FMU that never returns from doStep, run --trial-timeout 2", r.args, 1, r.returncode,
+             f"{first_line(r.stderr)} [after {time.monotonic() - t0:.0f} s]")
     assert r.returncode == 1, r.stderr
     assert "Traceback" not in r.stderr
     assert "no answer in component 'bad'" in r.stderr and "t = 0.300 s" in r.stderr, r.stderr
@@ -94,6 +97,8 @@ def test_two_interrupts_end_a_trial_stuck_in_an_fmu(tmp_path: Path, crash_fmu: P
     assert p.poll() is None, "the FMU never returns: one interrupt cannot end the trial"
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
+    log_case("two Ctrl-C into a run stuck in an FMU's doStep", [*p.args, "# SIGINT, 3 s, SIGINT"], 130, p.returncode,
+             first_line(err))
     assert p.returncode == 130, err
     assert "twice" in err and "Traceback" not in err, err
 
@@ -107,6 +112,7 @@ def test_one_interrupt_ends_an_isolated_trial_with_its_trace(tmp_path: Path, cra
     time.sleep(8)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=120)
+    log_case("one Ctrl-C into an isolated run", [*p.args, "# SIGINT after 8 s"], 130, p.returncode, first_line(err))
     assert p.returncode == 130, err
     assert json.loads((out / "summary.json").read_text())["outcome"] == "interrupted"
     assert (out / "trace.csv").stat().st_size > 0
@@ -115,4 +121,65 @@ def test_one_interrupt_ends_an_isolated_trial_with_its_trace(tmp_path: Path, cra
 @pytest.mark.parametrize("value", ["0", "-1", "inf", "nan", "soon"])
 def test_a_trial_timeout_that_is_no_wall_time_is_refused(tmp_path: Path, value: str) -> None:
     r = teleop("run", "anything.yaml", "--trial-timeout", value, cwd=tmp_path, timeout=60)
+    log_case(f"run --trial-timeout {value}", r.args, 2, r.returncode, first_line(r.stderr))
     assert r.returncode == 2 and "--trial-timeout" in r.stderr, r.stderr
+
+
+def wide(crash_fmu: Path, folder: Path, outputs: int = 100_000) -> Path:
+    """A scenario of one FMU with ``outputs`` more outputs: the Crash FMU's y declared again under as many names
+    (aliases, valueReference 1), all recorded (the scenario records nothing, so every output is)."""
+    import re
+    import sys as _sys
+
+    _sys.path.insert(0, str(Path(__file__).parent / "fmus"))
+    import testfmus
+
+    def edit(name: str, data: bytes) -> bytes:
+        if name != "modelDescription.xml":
+            return data
+        text = data.decode()
+        first = len(re.findall("<ScalarVariable ", text)) + 1
+        extra = "".join(f'    <ScalarVariable name="w{i}" valueReference="1" causality="output" variability='
+                        f'"continuous" initial="calculated"><Real/></ScalarVariable>\n' for i in range(outputs))
+        known = "".join(f'      <Unknown index="{first + i}" dependencies="1"/>\n' for i in range(outputs))
+        text = text.replace("  </ModelVariables>", extra + "  </ModelVariables>")
+        return text.replace("    </Outputs>", known + "    </Outputs>").replace(
+            "    </InitialUnknowns>", known + "    </InitialUnknowns>").encode()
+
+    fmu = testfmus.edited_zip(crash_fmu, folder / "Wide.fmu", edit)
+    path = folder / "wide.yaml"
+    path.write_text(f"name: wide\nstep: 0.01\nstop_time: 0.1\ncomponents:\n  w: {{fmu: {fmu}}}\n", encoding="utf-8")
+    return path
+
+
+def test_an_fmu_of_100000_outputs_is_set_up_and_run_and_a_sigterm_in_its_setup_ends_it(tmp_path: Path,
+                                                                                      crash_fmu: Path) -> None:
+    """Setup was quadratic in an FMU's outputs: with 100000, no first step in 300 s (nor in 600), and a SIGTERM
+    during that setup waited for it. Now linear: the run ends well inside the timeout, and so does a SIGTERM."""
+    path = wide(crash_fmu, tmp_path)
+    t0 = time.monotonic()
+    try:
+        r = teleop("run", str(path), "--no-plot", "--out", str(tmp_path / "out"), cwd=tmp_path, timeout=240)
+    except subprocess.TimeoutExpired:
+        r = subprocess.CompletedProcess([*TELEOP, "run", str(path)], "no answer", "", "no answer in 240 s")
+    log_case("an FMU of 100000 outputs, all recorded: teleop run", r.args, 0, r.returncode,
+             f"{first_line(r.stdout + r.stderr)} [after {time.monotonic() - t0:.0f} s]")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["steps"] == 10
+    header = (tmp_path / "out" / "trace.csv").read_text().split("\n", 1)[0]
+    assert header.count(",") == 100_001, "time, w.y and the 100000 aliases"
+    p = subprocess.Popen([*TELEOP, "run", str(path), "--no-plot", "--out", str(tmp_path / "term")], cwd=tmp_path,
+                         env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(3)                      # loading the 24 MB model description: inside the setup
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGTERM)
+    try:
+        _, err = p.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        _, err = p.communicate()
+    log_case("SIGTERM during that setup", [*p.args, "# SIGTERM after 3 s"], 130, p.returncode,
+             f"{first_line(err)} [after {time.monotonic() - t0:.0f} s]")
+    assert p.returncode == 130, err
+    assert "Traceback" not in err

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Callable
 
 import pytest
+from conftest import log_case
 
 ROOT = Path(__file__).resolve().parents[1]
 TELEOP = [sys.executable, "-m", "orchestrator.ui.cli"]
@@ -101,10 +102,15 @@ def test_a_killed_and_a_hung_worker_leave_the_study_as_an_undisturbed_one(tmp_pa
     finally:
         if p.poll() is None:
             p.kill()
-    assert p.returncode == 0, err
-    assert "Traceback" not in err
     contained = [e for e in journal(out) if e["event"] == "contained"]
     reasons = sorted(e["reason"] for e in contained)
+    same = [name for name in OUTPUTS if (out / name).read_bytes() == (tmp_path / "clean" / name).read_bytes()]
+    log_case("a pool study: one worker SIGKILLed in a trial, one SIGSTOPped (hangs)", p.args,
+             "exit 0; contained: signal SIGKILL, timeout; outputs byte-identical to a clean run",
+             f"exit {p.returncode}; contained: {', '.join(reasons)}; identical: {', '.join(same) or 'none'}",
+             err.strip().splitlines()[-1] if err.strip() else "")
+    assert p.returncode == 0, err
+    assert "Traceback" not in err
     assert reasons == ["signal SIGKILL", "timeout"], contained
     assert all(e["key"] for e in contained)
     for name in OUTPUTS:
@@ -144,6 +150,11 @@ def test_a_trial_that_fails_twice_is_in_the_outputs_as_an_error_and_a_resume_run
             p.kill()
     stopper.join()
     r = subprocess.CompletedProcess(p.args, p.returncode, "", err)
+    summary = (out / "trials.csv").read_text().splitlines() if (out / "trials.csv").exists() else []
+    log_case("a pool study whose every worker hangs: each trial timed out twice", p.args,
+             "exit 0; 6 error rows, none stored", f"exit {p.returncode}; {len(summary) - 1} rows, "
+             f"{sum(',error,' in f',{r},' for r in summary[1:])} error", r.stderr.strip().splitlines()[-1]
+             if r.stderr.strip() else "")
     assert len(stopped) >= 12, f"only {len(stopped)} workers were stopped"
     assert r.returncode == 0, r.stderr
     lines = (out / "trials.csv").read_text().splitlines()

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Callable
 
 import pytest
-from conftest import SCENARIOS, log_case
+from conftest import SCENARIOS, first_line, log_case
 
 from orchestrator.engine.observers import FinalValues
 from orchestrator.ui.cli import main
@@ -25,16 +25,6 @@ def teleop(capsys: pytest.CaptureFixture, *argv: str) -> tuple[int, str]:
         code = e.code if isinstance(e.code, int) else 2
     err = capsys.readouterr().err
     return code, err
-
-
-def first_message_line(err: str) -> str:
-    """The message's first line (after argparse's usage lines), with the first problem of a list of them."""
-    lines = [line for line in err.splitlines() if line.strip()]
-    while lines and (lines[0].startswith("usage:") or lines[0].startswith(" ")):
-        lines.pop(0)
-    if len(lines) > 1 and re.search(r"\d+ problems? in ", lines[0]):
-        return f"{lines[0]} {lines[1].strip()}"
-    return lines[0] if lines else ""
 
 
 def a_built_fmu() -> Path:
@@ -193,7 +183,7 @@ def test_each_case_ends_with_a_located_message_and_its_exit_code(name, tmp_path,
     make, code, says = CASES[name]
     argv = make(tmp_path)
     observed, err = teleop(capsys, *argv)
-    first = first_message_line(err)
+    first = first_line(err)
     log_case(name, argv, code, observed, first)
     assert "Traceback" not in err and "internal error" not in err, err
     assert observed == code, err

@@ -8,7 +8,7 @@ import zipfile
 from dataclasses import fields
 
 import pytest
-from conftest import SCENARIOS
+from conftest import SCENARIOS, first_line, log_case
 from lxml import etree
 
 from fmus.models.ofc_pilot import OFC_FIELDS, OfcStyle
@@ -44,10 +44,16 @@ def test_the_pilot_fmu_declares_the_ranges():
 @pytest.mark.parametrize("setting, says", [
     ("pilot.ofc_period=0", "from 0.001 to 0.01 s"), ("pilot.ofc_period=-1", "from 0.001 to 0.01 s"),
     ("pilot.ofc_sd_lean=-1", "from 0.003 to 0.02 m"), ("pilot.ofc_obs_time=1e300", "from 0.5 to 2.0 s"),
-    ("pilot.ofc_w_time=-1e300", "from 0.5 to 6.0"), ("pilot.ofc_period=1e300", "from 0.001 to 0.01 s")])
+    ("pilot.ofc_w_time=-1e300", "from 0.5 to 6.0"), ("pilot.ofc_period=1e300", "from 0.001 to 0.01 s"),
+    *(pytest.param(f"pilot.support_lo={v}", "outside its range", marks=pytest.mark.xfail(
+        strict=True, reason="open: support_lo has no range (fmus/models/ranges.py): it passes check, then the run "
+                            "dies as fmi2Fatal ('matrix is singular') in fmi2GetReal")) for v in ("1e300", "-1e300"))])
 def test_an_ofc_parameter_out_of_range_is_refused_at_check(setting, says, capsys):
-    assert main(["check", str(OFC), "--set", setting]) == 2
+    argv = ["check", str(OFC), "--set", setting]
+    code = main(argv)
     err = capsys.readouterr().err
+    log_case(f"--set {setting}", argv, 2, code, first_line(err))
+    assert code == 2
     assert f"--set {setting}" in err and "outside its range" in err and says in err, err
 
 
@@ -59,8 +65,11 @@ def test_a_value_within_the_range_checks(capsys):
                                      "forceplate.seed=18446744073709551617"])
 def test_a_seed_outside_fmi_s_integer_is_refused_not_wrapped(setting, capsys):
     """4294967297 would reach the FMU as seed 1 (a 32-bit Integer): the trace of another stream."""
-    assert main(["check", str(SCENARIOS / "position-fb-lisa-on.yaml"), "--set", setting]) == 2
+    argv = ["check", str(SCENARIOS / "position-fb-lisa-on.yaml"), "--set", setting]
+    code = main(argv)
     err = capsys.readouterr().err
+    log_case(f"--set {setting}", argv, 2, code, first_line(err))
+    assert code == 2
     assert "outside its range" in err and "2147483647" in err, err
 
 
@@ -73,8 +82,10 @@ def test_a_step_that_makes_the_physics_meaningless_is_refused_with_the_limit(ste
     """A 10 s step used to run to 'completed' with a 90 deg tilt."""
     path = tmp_path / "s.yaml"
     path.write_text(f"extends: {SCENARIOS / 'position-fb-lisa-off.yaml'}\nstep: {step}\n")
-    assert main(["check", str(path)]) == code
+    observed = main(["check", str(path)])
     err = capsys.readouterr().err
+    log_case(f"a step of {step:g} s", ["check", str(path)], code, observed, first_line(err))
+    assert observed == code
     if code:
         assert f"s.yaml:2: step {step:g} s" in err and "at most 0.01 s" in err, err
 
@@ -94,8 +105,11 @@ def _calibration(tmp_path, text: str) -> str:
 def test_a_choice_or_a_file_parameter_is_checked_at_check_time(setting, says, tmp_path, capsys):
     """These passed check and died as fmi2Fatal inside the FMU, followed by a second error from an observer."""
     setting = setting.format(folder=tmp_path, bad=_calibration(tmp_path, '{"wrench_matrix": [[1, 2]]}'))
-    assert main(["check", str(OFC), "--set", setting]) == 2
+    argv = ["check", str(OFC), "--set", setting]
+    code = main(argv)
     err = capsys.readouterr().err
+    log_case(f"--set {setting}", argv, 2, code, first_line(err))
+    assert code == 2
     assert f"--set {setting}" in err and says in err, err
 
 

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import built_test_fmu
+from conftest import built_test_fmu, first_line, log_case
 from test_isolate import scenario, teleop
 
 from orchestrator.apps.regress import format_table, regress
@@ -40,6 +40,9 @@ def test_a_crash_and_a_hang_fail_their_lines_and_the_others_compare(tmp_path: Pa
     t0 = time.monotonic()
     r = teleop("regress", str(crashing), str(hanging), str(fine), "--baseline", str(baselines), "--trial-timeout", "2",
                "--out", str(tmp_path / "out"), cwd=tmp_path)
+    lines = r.stdout.splitlines()
+    log_case("regress: one scenario's FMU segfaults, one hangs, one is fine", r.args, 1, r.returncode,
+             " | ".join(line for line in lines if line.startswith(("crashing ", "hanging ", "fine "))))
     assert r.returncode == 1, r.stdout + r.stderr
     assert time.monotonic() - t0 < 200, "the hang was cut at the trial timeout, not waited out"
     assert "Traceback" not in r.stderr
@@ -76,4 +79,5 @@ def test_a_regression_nothing_disturbs_has_the_bytes_of_one_run_in_process(tmp_p
 
 def test_a_trial_timeout_that_is_no_wall_time_is_refused(tmp_path: Path) -> None:
     r = teleop("regress", "--trial-timeout", "0", cwd=tmp_path, timeout=60)
+    log_case("regress --trial-timeout 0", r.args, 2, r.returncode, first_line(r.stderr))
     assert r.returncode == 2 and "--trial-timeout" in r.stderr, r.stderr

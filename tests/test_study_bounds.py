@@ -5,18 +5,22 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-from conftest import SCENARIOS
+from conftest import SCENARIOS, first_line, log_case
 
 from orchestrator.ui.cli import main
 
 SMOKE = (SCENARIOS / "study-smoke.yaml").read_text().replace('scenario: "', f'scenario: "{SCENARIOS}/')
 
 
-def study(tmp_path: Path, capsys: pytest.CaptureFixture, text: str, *extra: str) -> tuple[int, str, str]:
+def study(tmp_path: Path, capsys: pytest.CaptureFixture, text: str, *extra: str,
+          case: tuple[str, int] = ("a study", 0)) -> tuple[int, str, str]:
+    """``teleop study --check`` of ``text``; its row of the case table under ``case`` (name, expected exit)."""
     path = tmp_path / "study.yaml"
     path.write_text(text)
     code = main(["study", str(path), "--check", *extra])
     out = capsys.readouterr()
+    first = first_line(out.err) or next((line for line in out.out.splitlines() if "trials" in line), "")
+    log_case(case[0], ["study", str(path), "--check", *extra], case[1], code, first)
     return code, out.out, out.err
 
 
@@ -46,16 +50,16 @@ CASES = {
 @pytest.mark.parametrize("name", list(CASES))
 def test_unbounded_work_is_refused_at_load_with_its_place(name, tmp_path, capsys):
     text, line, says = CASES[name]
-    code, _, err = study(tmp_path, capsys, text)
+    code, _, err = study(tmp_path, capsys, text, case=(name, 2))
     assert code == 2, err
     assert f"study.yaml{line}" in err and says in err, err
     assert "Traceback" not in err
 
 
 def test_the_study_states_its_size_and_the_limit_is_raised_on_purpose(tmp_path, capsys):
-    code, out, err = study(tmp_path, capsys, SMOKE)
+    code, out, err = study(tmp_path, capsys, SMOKE, case=("the smoke study states its size", 0))
     assert code == 0 and "20 trials" in out, err
-    code, _, err = study(tmp_path, capsys, SMOKE, "--max-trials", "19")
+    code, _, err = study(tmp_path, capsys, SMOKE, "--max-trials", "19", case=("20 trials above --max-trials 19", 2))
     assert code == 2 and "more than --max-trials 19" in err, err
-    code, out, err = study(tmp_path, capsys, SMOKE, "--max-trials", "20")
+    code, out, err = study(tmp_path, capsys, SMOKE, "--max-trials", "20", case=("20 trials within --max-trials 20", 0))
     assert code == 0, err

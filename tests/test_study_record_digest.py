@@ -10,7 +10,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from conftest import study_command
+from conftest import first_line, log_case, study_command
 from test_isolate_study import small_study
 
 from orchestrator.apps.study.model import StudyError, load_study
@@ -66,6 +66,8 @@ def test_an_edited_number_refuses_the_resume_and_the_mend_reruns_that_trial(clea
     path.write_text(edited)
     proc = subprocess.run(study_command(study, out, "--workers", "1"), capture_output=True, text=True,
                           timeout=300)
+    log_case("a stored trial record with one number edited, resumed", proc.args, 2, proc.returncode,
+             first_line(proc.stderr))
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr
     assert str(path) in proc.stderr and "does not match its 'record_sha256'" in proc.stderr, proc.stderr
@@ -91,7 +93,11 @@ def test_a_record_cut_short_without_its_digest_or_with_another_is_refused(clean,
     path = out / "trials" / f"{EDITED}.json"
     damaged = damage(path.read_text())
     path.write_text(damaged)
-    with pytest.raises(StudyError, match=says) as refused:
+    with pytest.raises(StudyError) as refused:
         run(study, out)
+    log_case(f"a stored trial record damaged, resumed: {says}", "run_study", f"StudyError: {says}",
+             f"StudyError: {says if says in str(refused.value) else 'another message'}",
+             str(refused.value).splitlines()[-1])
+    assert says in str(refused.value), str(refused.value)
     assert str(path) in str(refused.value) and "delete this file" in str(refused.value)
     assert path.read_text() == damaged

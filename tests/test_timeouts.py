@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import first_line, log_case
 
 from orchestrator.apps.study.executors import CLUSTER_TIMEOUT_S, TRIAL_TIMEOUT_S, cluster_timeout, trial_timeout
 from orchestrator.ui.arguments import positive_seconds
@@ -44,4 +45,5 @@ def test_a_timeout_from_the_environment_is_taken(monkeypatch: pytest.MonkeyPatch
 def test_run_with_a_trial_timeout_of_nan_or_inf_exits_2_naming_the_option(text: str) -> None:
     proc = subprocess.run([sys.executable, "-m", "orchestrator.ui.cli", "run", str(SYSTEM),
                            "--trial-timeout", text], capture_output=True, text=True, timeout=120)
+    log_case(f"run --trial-timeout {text}", proc.args, 2, proc.returncode, first_line(proc.stderr))
     assert proc.returncode == 2 and "--trial-timeout" in proc.stderr and "Traceback" not in proc.stderr

@@ -406,6 +406,10 @@ def _write_zip(out: Path, entries: dict[str, bytes | Path]) -> None:
                 payload = data.read_bytes() if isinstance(data, Path) else data
                 z.writestr(info, payload, compress_type=zipfile.ZIP_DEFLATED, compresslevel=9)
         os.replace(part, out)
+    except OSError as e:
+        if e.filename is None:      # a write that failed (a full disk) names no file: the archive is the place
+            e.filename = str(out)
+        raise
     finally:
         part.unlink(missing_ok=True)
 
