@@ -105,3 +105,60 @@ def test_some_moment_is_caught_midway(tmp_path: Path, built_fmus: dict[str, Path
     rc, err = interrupted(["export-ssp", str(ROOT / "scenarios" / "position-fb-lisa-off.yaml"), str(out)], 0.5,
                           tmp_path)
     assert rc in STOPPED and not out.exists(), (rc, err)
+
+
+LONG = ROOT / "scenarios" / "lisa-trapezoid.yaml"
+"""630 s simulated: a run that a lost interrupt would leave running far beyond the tests' wait."""
+
+
+def test_a_ctrl_c_at_any_moment_of_a_runs_start_up_ends_it(tmp_path: Path) -> None:
+    """One in 14 of these was lost (the run went on and exited 0): a signal from 0 to 1.3 s after the start,
+    while Python, teleop and the FMUs load, ends the run with 130 (or by the signal, before teleop loaded)."""
+    ended = []
+    for k in range(14):
+        out = tmp_path / f"run{k}"
+        p = subprocess.Popen([*TELEOP, "run", str(LONG), "--out", str(out), "--no-plot"], cwd=tmp_path,
+                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        time.sleep(0.1 * k)
+        p.send_signal(signal.SIGINT)
+        try:
+            _, err = p.communicate(timeout=90)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            _, err = p.communicate()
+            err = f"still running 90 s after the signal; {err}"
+        ended.append((k, p.returncode, err))
+    lost = [(k, code, err) for k, code, err in ended if code not in STOPPED or "Traceback" in err]
+    log_case("SIGINT into teleop run at 0, 0.1, ... 1.3 s from its start", [*TELEOP, "run", str(LONG)],
+             "130 (or -2) each of 14 times", ", ".join(str(code) for _, code, _ in ended),
+             first_line(ended[-1][2]))
+    assert not lost, lost
+    assert not leftovers(tmp_path), leftovers(tmp_path)
+
+
+def test_two_ctrl_c_20_ms_apart_leave_no_part_file(tmp_path: Path, built_fmus: dict[str, Path]) -> None:
+    """These left trace.csv.part and no summary: the run ends with 130, and what it leaves is whole."""
+    out = tmp_path / "run"
+    p = subprocess.Popen([*TELEOP, "run", str(LONG), "--out", str(out), "--no-plot"], cwd=tmp_path,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while not out.exists():
+        assert p.poll() is None and time.monotonic() < deadline, "the run ended before it made its folder"
+        time.sleep(0.02)
+    time.sleep(3)                      # stepping by now
+    p.send_signal(signal.SIGINT)
+    time.sleep(0.02)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=120)
+    left = sorted(x.name for x in out.iterdir()) if out.exists() else []
+    log_case("two SIGINTs 20 ms apart into teleop run", [*TELEOP, "run", str(LONG), "# SIGINT, 20 ms, SIGINT"], 130,
+             p.returncode, f"{first_line(err)} [left: {', '.join(left) or 'no folder'}]")
+    assert p.returncode == 130, err
+    assert "Traceback" not in err, err
+    assert not leftovers(tmp_path), leftovers(tmp_path)
+    if (out / "summary.json").exists():
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["outcome"] == "interrupted"
+        assert (out / "trace.csv").read_text().count("\n") == summary["trace"]["rows"] + 1
+    else:
+        assert left == [], left

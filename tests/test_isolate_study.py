@@ -169,3 +169,29 @@ def test_a_trial_that_fails_twice_is_in_the_outputs_as_an_error_and_a_resume_run
     assert again.returncode == 0, again.stderr
     assert "6 run, 0 reused" in again.stdout + again.stderr, again.stdout
     assert len(list((out / "trials").iterdir())) == 6
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="finds the workers through /proc (Linux)")
+def test_a_pool_s_workers_end_with_a_study_killed_outright(tmp_path: Path) -> None:
+    """They outlived a SIGKILLed study by 60 s or more; SIGKILL runs no clean-up, so each worker watches its
+    parent and ends when it is gone."""
+    p = subprocess.Popen([*TELEOP, "study", str(small_study(tmp_path)), "--workers", "2", "--out",
+                          str(tmp_path / "out"), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers = [a_busy_worker(p)]
+    workers = sorted(set(workers + workers_of(p.pid)))
+    p.kill()
+    p.wait()
+    t0 = time.monotonic()
+
+    def alive() -> list[int]:
+        return [w for w in workers if Path(f"/proc/{w}").exists()
+                and Path(f"/proc/{w}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"]
+    while alive() and time.monotonic() - t0 < 30:
+        time.sleep(0.2)
+    left = alive()
+    log_case("a pool study SIGKILLed (the command only): its workers", [*p.args, "# SIGKILL"],
+             "every worker gone within 30 s", f"{len(workers) - len(left)} of {len(workers)} gone after "
+             f"{time.monotonic() - t0:.1f} s", "")
+    for w in left:
+        os.kill(w, signal.SIGKILL)
+    assert not left, f"{left} still running 30 s after the study was killed"
