@@ -406,3 +406,15 @@ def test_the_answer_to_close_counts_the_session_only_and_fits_one_datagram():
         assert len(P.encode_json(P.CLOSE, P.FORCEPLATE, 0, 1, 2, report, KEY)) <= P.MAX_PACKET
     finally:
         emulator.sock.close(), emulator.feet.close()
+
+
+def test_docs_hil_states_the_protocol_version_the_code_speaks():
+    """docs/HIL.md called the protocol version 1 when the code spoke 3."""
+    import re
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "HIL.md").read_text(encoding="utf-8")
+    stated = sorted(set(re.findall(r"\bVersion (\d+), one packet per datagram", text)) |
+                    set(re.findall(r"the UDP packet format, version (\d+)", text)))
+    log_case("docs/HIL.md's protocol version", "docs/HIL.md", f"version {P.VERSION}",
+             f"version {', '.join(stated) or 'not stated'}", "")
+    assert stated == [str(P.VERSION)], stated
