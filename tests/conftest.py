@@ -107,8 +107,8 @@ _TEMP = re.compile(r"/tmp/pytest-of-[^/\s]+/pytest-\d+/(?:popen-gw\d+/)?[^/\s]+/
 
 def _cell(text: object, width: int) -> str:
     """One cell of the table: one line, no tab, the test's temporary folders as $TMP, at most ``width`` chars."""
-    text = _TEMP.sub("$TMP/", str(text)).replace(str(ROOT) + "/", "")
-    text = " ".join(text.replace(sys.executable, "python").split())
+    text = _TEMP.sub("$TMP/", str(text).replace(sys.executable, "python")).replace(str(ROOT) + "/", "")
+    text = " ".join(text.split())
     return text if len(text) <= width else text[: width - 3] + "..."
 
 
@@ -133,10 +133,13 @@ def log_case(name: str, argv: Sequence[str] | str, expected: int | str, observed
 
 
 def first_line(stderr: str) -> str:
-    """The message's first line (after argparse's usage lines), with the first problem of a list of them."""
+    """The message's first line (the first that starts "teleop ", else the first after argparse's usage lines),
+    with the first problem of a list of them."""
     lines = [line for line in stderr.splitlines() if line.strip()]
     while lines and (lines[0].startswith("usage:") or lines[0].startswith(" ")):
         lines.pop(0)
+    told = [i for i, line in enumerate(lines) if line.startswith("teleop ")]
+    lines = lines[told[0]:] if told else lines
     if len(lines) > 1 and re.search(r"\d+ problems? in ", lines[0]):
         return f"{lines[0]} {lines[1].strip()}"
     return lines[0] if lines else ""

@@ -57,8 +57,7 @@ def test_a_fifo_as_the_link_key_file_is_refused(tmp_path: Path) -> None:
     key = tmp_path / "link.key"
     os.mkfifo(key, 0o600)
     r = teleop("emulate", "lisa", "--port", "0", cwd=tmp_path, env={P.KEY_FILE_ENV: str(key)})
-    log_case("a FIFO as the link key file", ["TELEOP_LINK_KEY_FILE=pipe", *r.args], 2, r.returncode,
-             first_line(r.stderr))
+    log_case("a FIFO as the link key file (TELEOP_LINK_KEY_FILE)", r.args, 2, r.returncode, first_line(r.stderr))
     assert r.returncode == 2 and "FIFO" in r.stderr and str(key) in r.stderr, r.stderr
 
 
@@ -134,7 +133,8 @@ def test_a_full_disk_ends_the_command_with_the_mend_and_leaves_no_part_file(tmp_
     else:
         r = on_a_full_disk("256k", disk, "check", base, env={"TELEOP_FMU_CACHE": str(disk / "cache")})
     message = [line for line in r.stderr.splitlines() if not line.startswith("left:")]
-    log_case(f"{case} on a full disk (tmpfs)", r.args[6:], 2, r.returncode, first_line("\n".join(message)))
+    log_case(f"{case} on a full disk (a tmpfs of {r.args[6]})", r.args[8:], 2, r.returncode,
+             first_line("\n".join(message)))
     assert r.returncode == 2, r.stderr
     assert "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
     assert "No space left on device; free some space on that disk, or write elsewhere" in r.stderr, r.stderr

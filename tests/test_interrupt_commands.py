@@ -26,8 +26,8 @@ def interrupted(args: list[str], delay: float, cwd: Path) -> tuple[int, str]:
     time.sleep(delay)
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=300)
-    log_case(f"SIGINT into {args[0]} after {delay} s", [*TELEOP, *args], "130 (or -2 before teleop loaded), "
-             "nothing half-written", p.returncode, first_line(err))
+    log_case(f"SIGINT into {args[0]} after {delay} s", [*TELEOP, *args], "130 (-2 before teleop loaded), or 0 "
+             "if it had finished; the output whole or absent", p.returncode, first_line(err))
     return p.returncode, err
 
 

@@ -179,7 +179,7 @@ def test_an_fmu_of_100000_outputs_is_set_up_and_run_and_a_sigterm_in_its_setup_e
     except subprocess.TimeoutExpired:
         p.kill()
         _, err = p.communicate()
-    log_case("SIGTERM during that setup", [*p.args, "# SIGTERM after 3 s"], 130, p.returncode,
+    log_case("SIGTERM during the setup of that FMU of 100000 outputs", [*p.args, "# SIGTERM after 3 s"], 130, p.returncode,
              f"{first_line(err)} [after {time.monotonic() - t0:.0f} s]")
     assert p.returncode == 130, err
     assert "Traceback" not in err
