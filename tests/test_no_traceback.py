@@ -148,6 +148,10 @@ def case_sweep_negative(tmp: Path) -> list[str]:
     return smoke_study(tmp, extra="sweep: {parameter: mapping.k_hmi_scale, values: [-1, 1.0]}\n")
 
 
+def case_sweep_integer(tmp: Path) -> list[str]:
+    return smoke_study(tmp, extra="sweep: {parameter: lisa.counts_per_rev, values: [8192, 4294967297]}\n")
+
+
 def case_scheduler_address(tmp: Path) -> list[str]:
     return ["study", str(SCENARIOS / "study-smoke.yaml"), "--scheduler", "tcp://host:notaport"]
 
@@ -173,6 +177,7 @@ CASES = {   # name: (argv maker, exit code, what the message says)
     "a study's scenario template of a 350-character name": (case_long_template, 2, "File name too long"),
     "a sweep point k_hmi_scale 1e300": (case_sweep_huge, 2, "is 1e+300, outside its range"),
     "a sweep point k_hmi_scale -1": (case_sweep_negative, 2, "is -1.0, outside its range"),
+    "a sweep point of an Integer out of its range": (case_sweep_integer, 2, "is 4294967297, outside its range"),
     "--scheduler tcp://host:notaport": (case_scheduler_address, 2, "expected tcp://HOST:PORT"),
     "export-ssp onto a read-only filesystem": (case_export_read_only, 2, "/proc/teleop-x.ssp"),
 }
