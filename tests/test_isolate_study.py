@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Callable
 
 import pytest
+from conftest import log_case
 
 ROOT = Path(__file__).resolve().parents[1]
 TELEOP = [sys.executable, "-m", "orchestrator.ui.cli"]
@@ -101,10 +102,15 @@ def test_a_killed_and_a_hung_worker_leave_the_study_as_an_undisturbed_one(tmp_pa
     finally:
         if p.poll() is None:
             p.kill()
-    assert p.returncode == 0, err
-    assert "Traceback" not in err
     contained = [e for e in journal(out) if e["event"] == "contained"]
     reasons = sorted(e["reason"] for e in contained)
+    same = [name for name in OUTPUTS if (out / name).read_bytes() == (tmp_path / "clean" / name).read_bytes()]
+    log_case("a pool study: one worker SIGKILLed in a trial, one SIGSTOPped (hangs)", p.args,
+             "exit 0; contained: signal SIGKILL, timeout; outputs byte-identical to a clean run",
+             f"exit {p.returncode}; contained: {', '.join(reasons)}; identical: {', '.join(same) or 'none'}",
+             err.strip().splitlines()[-1] if err.strip() else "")
+    assert p.returncode == 0, err
+    assert "Traceback" not in err
     assert reasons == ["signal SIGKILL", "timeout"], contained
     assert all(e["key"] for e in contained)
     for name in OUTPUTS:
@@ -144,6 +150,11 @@ def test_a_trial_that_fails_twice_is_in_the_outputs_as_an_error_and_a_resume_run
             p.kill()
     stopper.join()
     r = subprocess.CompletedProcess(p.args, p.returncode, "", err)
+    summary = (out / "trials.csv").read_text().splitlines() if (out / "trials.csv").exists() else []
+    log_case("a pool study whose every worker hangs: each trial timed out twice", p.args,
+             "exit 0; 6 error rows, none stored", f"exit {p.returncode}; {len(summary) - 1} rows, "
+             f"{sum(',error,' in f',{r},' for r in summary[1:])} error", r.stderr.strip().splitlines()[-1]
+             if r.stderr.strip() else "")
     assert len(stopped) >= 12, f"only {len(stopped)} workers were stopped"
     assert r.returncode == 0, r.stderr
     lines = (out / "trials.csv").read_text().splitlines()
@@ -158,3 +169,29 @@ def test_a_trial_that_fails_twice_is_in_the_outputs_as_an_error_and_a_resume_run
     assert again.returncode == 0, again.stderr
     assert "6 run, 0 reused" in again.stdout + again.stderr, again.stdout
     assert len(list((out / "trials").iterdir())) == 6
+
+
+@pytest.mark.skipif(not Path("/proc/self/task").exists(), reason="finds the workers through /proc (Linux)")
+def test_a_pool_s_workers_end_with_a_study_killed_outright(tmp_path: Path) -> None:
+    """They outlived a SIGKILLed study by 60 s or more; SIGKILL runs no clean-up, so each worker watches its
+    parent and ends when it is gone."""
+    p = subprocess.Popen([*TELEOP, "study", str(small_study(tmp_path)), "--workers", "2", "--out",
+                          str(tmp_path / "out"), "--quiet"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    workers = [a_busy_worker(p)]
+    workers = sorted(set(workers + workers_of(p.pid)))
+    p.kill()
+    p.wait()
+    t0 = time.monotonic()
+
+    def alive() -> list[int]:
+        return [w for w in workers if Path(f"/proc/{w}").exists()
+                and Path(f"/proc/{w}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"]
+    while alive() and time.monotonic() - t0 < 30:
+        time.sleep(0.2)
+    left = alive()
+    log_case("a pool study SIGKILLed (the command only): its workers", [*p.args, "# SIGKILL"],
+             "every worker gone within 30 s", f"{len(workers) - len(left)} of {len(workers)} gone after "
+             f"{time.monotonic() - t0:.1f} s", "")
+    for w in left:
+        os.kill(w, signal.SIGKILL)
+    assert not left, f"{left} still running 30 s after the study was killed"
