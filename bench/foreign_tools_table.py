@@ -149,19 +149,6 @@ def export_systems(tmp: Path) -> dict[str, Path]:
     return out
 
 
-def real_outputs(ssp: Path) -> list[str]:
-    from orchestrator.apps.paper import load_scenario
-    from orchestrator.engine.registry import make_components
-
-    components = make_components(load_scenario(ssp).structure.components)
-    try:
-        return [f"{n}.{p.name}" for n, c in components.items() for p in c.ports.values()
-                if p.causality == "output" and p.type == "Real"]
-    finally:
-        for c in components.values():
-            c.close()
-
-
 def worst(ours: dict[str, list[float]], theirs: dict[str, list[float]], first: int = 0) -> tuple[float, str, int]:
     out = (0.0, "", -1)
     for v, xs in ours.items():
@@ -212,7 +199,7 @@ def libcosim_reason(ssp: Path) -> str:
 
 
 def exports(only: list[str]) -> int:
-    from foreign_hosts import in_subprocess
+    from foreign_hosts import in_subprocess, real_outputs
 
     with tempfile.TemporaryDirectory(prefix="teleop-exports-") as tmp:
         for label, ssp in export_systems(Path(tmp)).items():

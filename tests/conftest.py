@@ -143,3 +143,18 @@ def first_line(stderr: str) -> str:
     if len(lines) > 1 and re.search(r"\d+ problems? in ", lines[0]):
         return f"{lines[0]} {lines[1].strip()}"
     return lines[0] if lines else ""
+
+
+def native_hidden(tmp_path: Path) -> Path:
+    """A folder whose sitecustomize.py makes importing the native kernel fail, as on a machine without a C
+    compiler: put it first on a child process's PYTHONPATH."""
+    hide = tmp_path / "hide"
+    hide.mkdir()
+    (hide / "sitecustomize.py").write_text(
+        "import sys\n"
+        "class _NoNative:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'orchestrator.engine.kernel._native':\n"
+        "            raise ImportError('hidden for the test')\n"
+        "sys.meta_path.insert(0, _NoNative())\n")
+    return hide

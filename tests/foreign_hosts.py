@@ -278,3 +278,17 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
+
+
+def real_outputs(ssp: Path) -> list[str]:
+    """Every Real output of every component of ``ssp`` as teleop loads it, as component.variable."""
+    from orchestrator.apps.paper import load_scenario
+    from orchestrator.engine.registry import make_components
+
+    components = make_components(load_scenario(ssp).structure.components)
+    try:
+        return [f"{n}.{p.name}" for n, c in components.items() for p in c.ports.values()
+                if p.causality == "output" and p.type == "Real"]
+    finally:
+        for c in components.values():
+            c.close()

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from conftest import built_test_fmu, first_line, log_case
+from conftest import built_test_fmu, first_line, log_case, native_hidden
 from test_isolate import ENV, TELEOP, scenario, teleop
 
 from orchestrator.engine import calls
@@ -153,15 +153,7 @@ def test_the_record_is_noted_only_while_watched() -> None:
 def test_without_the_extension_a_crash_ends_the_run_as_before(tmp_path: Path, crash_fmu: Path) -> None:
     """A fresh process where importing the extension fails, as on a machine without a C compiler: no line
     (no handler to write it), no traceback, the process ends by the signal."""
-    hide = tmp_path / "hide"
-    hide.mkdir()
-    (hide / "sitecustomize.py").write_text(
-        "import sys\n"
-        "class _NoNative:\n"
-        "    def find_spec(self, name, path=None, target=None):\n"
-        "        if name == 'orchestrator.engine.kernel._native':\n"
-        "            raise ImportError('hidden for the test')\n"
-        "sys.meta_path.insert(0, _NoNative())\n")
+    hide = native_hidden(tmp_path)
     env = {**ENV, "PYTHONPATH": os.pathsep.join([str(hide), *sys.path])}
     path = scenario(tmp_path, crash_fmu, crash_at=0.5)
     r = subprocess.run([*TELEOP, "run", str(path), "--out", str(tmp_path / "o")], capture_output=True, text=True,

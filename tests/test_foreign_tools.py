@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 from conftest import SCENARIOS
-from foreign_hosts import Run, in_subprocess
+from foreign_hosts import Run, in_subprocess, real_outputs
 
 from orchestrator.apps.paper import load_scenario
 from orchestrator.engine.registry import make_components
@@ -25,18 +25,6 @@ pytestmark = [pytest.mark.integration, pytest.mark.slow]
 TOLERANCE = 1e-9
 STEPS = 6000
 """6 s: the 3 s countdown, then the target runs away and the robot follows (LISA on, FF mapping)."""
-
-
-def real_outputs(ssp: Path) -> list[str]:
-    """Every Real output of every component, as component.variable."""
-    structure = load_scenario(ssp).structure
-    components = make_components(structure.components)
-    try:
-        return [f"{n}.{p.name}" for n, c in components.items() for p in c.ports.values()
-                if p.causality == "output" and p.type == "Real"]
-    finally:
-        for c in components.values():
-            c.close()
 
 
 @pytest.fixture(scope="module")

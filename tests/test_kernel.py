@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT, SCENARIOS
+from conftest import ROOT, SCENARIOS, native_hidden
 from orchestrator.engine import kernel as K
 
 needs_native = pytest.mark.skipif(not K.native_available(),
@@ -339,15 +339,7 @@ def test_without_the_extension_the_python_kernel_is_the_default(monkeypatch):
 @pytest.mark.integration
 def test_a_run_with_the_extension_hidden_runs_the_python_kernel(tmp_path):
     """A fresh process where importing the extension fails, as on a machine without a C compiler."""
-    hide = tmp_path / "hide"
-    hide.mkdir()
-    (hide / "sitecustomize.py").write_text(
-        "import sys\n"
-        "class _NoNative:\n"
-        "    def find_spec(self, name, path=None, target=None):\n"
-        "        if name == 'orchestrator.engine.kernel._native':\n"
-        "            raise ImportError('hidden for the test')\n"
-        "sys.meta_path.insert(0, _NoNative())\n")
+    hide = native_hidden(tmp_path)
     env = {**os.environ, "PYTHONPATH": f"{hide}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
     out = tmp_path / "run"
     cli = [sys.executable, "-m", "orchestrator.ui.cli", "run", str(SCENARIOS / SHIPPED[0]), "--out", str(out),
