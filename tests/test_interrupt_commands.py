@@ -100,9 +100,10 @@ def test_calibrate_interrupted_leaves_a_whole_file_or_none(tmp_path: Path, delay
 
 
 def test_some_moment_is_caught_midway(tmp_path: Path, built_fmus: dict[str, Path]) -> None:
-    """The tests above can fail: at 0.5 s an export is still loading, so it is stopped, not finished."""
+    """The tests above can fail: at 0.2 s an export is still loading (Python and teleop's imports alone take
+    longer), so it is stopped, not finished. (At 0.5 s the leaner start-up sometimes had it finished.)"""
     out = tmp_path / "x.ssp"
-    rc, err = interrupted(["export-ssp", str(ROOT / "scenarios" / "position-fb-lisa-off.yaml"), str(out)], 0.5,
+    rc, err = interrupted(["export-ssp", str(ROOT / "scenarios" / "position-fb-lisa-off.yaml"), str(out)], 0.2,
                           tmp_path)
     assert rc in STOPPED and not out.exists(), (rc, err)
 
